@@ -1,0 +1,1 @@
+"""FuzzyDSCController and MotionReference: control laws, reference profiles and their FMUs."""
