@@ -1,0 +1,105 @@
+"""Simulation results: an in-memory table with metadata, written as CSV plus a JSON sidecar, and read back."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+@dataclass
+class SimulationResult:
+    """Recorded rows (time first), their column names, run metadata and per-run statistics."""
+
+    columns: list[str]
+    rows: np.ndarray  # shape (n, len(columns)), float64
+    metadata: dict[str, Any] = field(default_factory=dict)
+    statistics: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def time(self) -> np.ndarray:
+        """Communication points at which the recorded values hold [s]."""
+        return self.rows[:, 0]
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        try:
+            return self.rows[:, self.columns.index(column)]
+        except ValueError:
+            raise KeyError(f"no column {column!r} in the result; columns are {', '.join(self.columns)}") from None
+
+    def structured(self) -> np.ndarray:
+        """The table as a numpy structured array with one field per column."""
+        dtype = np.dtype([(name, np.float64) for name in self.columns])
+        out = np.empty(len(self.rows), dtype=dtype)
+        for i, name in enumerate(self.columns):
+            out[name] = self.rows[:, i]
+        return out
+
+    def write_csv(self, path: Path | str) -> Path:
+        """Write the table as CSV (full double precision) and the metadata to ``<path>.json``."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(self.columns)
+            for row in self.rows:
+                writer.writerow([repr(float(v)) for v in row])
+        sidecar = sidecar_path(path)
+        sidecar.write_text(json.dumps({"metadata": self.metadata, "statistics": self.statistics},
+                                      indent=2, default=str))
+        return path
+
+
+def sidecar_path(path: Path | str) -> Path:
+    """The JSON sidecar of a results CSV: ``results.csv`` -> ``results.csv.json``."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
+def read_csv(path: Path | str) -> SimulationResult:
+    """Read a results CSV written by :meth:`SimulationResult.write_csv` (the sidecar is optional)."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"results file {path} does not exist")
+    with path.open(newline="") as handle:
+        reader = csv.reader(handle)
+        try:
+            columns = next(reader)
+        except StopIteration:
+            raise ValueError(f"{path}: the file is empty") from None
+        rows = []
+        for line, row in enumerate(reader, start=2):
+            if len(row) != len(columns):
+                raise ValueError(f"{path}, line {line}: {len(row)} values for {len(columns)} columns")
+            try:
+                rows.append([float(v) for v in row])
+            except ValueError:
+                raise ValueError(f"{path}, line {line}: a value is not a number: {row!r}") from None
+    if not columns or columns[0] != "time":
+        raise ValueError(f"{path}: the first column must be 'time', got {columns[:1]!r}")
+    data = np.array(rows, dtype=float).reshape(len(rows), len(columns))
+    metadata: dict[str, Any] = {}
+    statistics: dict[str, Any] = {}
+    sidecar = sidecar_path(path)
+    if sidecar.exists():
+        content = json.loads(sidecar.read_text())
+        metadata = content.get("metadata", {})
+        statistics = content.get("statistics", {})
+    return SimulationResult(columns, data, metadata, statistics)
+
+
+def error_summary(result: SimulationResult, columns: list[str], t_from: float = 2.0,
+                  t_to: float = math.inf) -> dict[str, dict[str, float]]:
+    """Max, min and RMS of |column| over t in [t_from, t_to] for each named column."""
+    mask = (result.time >= t_from - 1e-12) & (result.time <= t_to + 1e-12)
+    out = {}
+    for name in columns:
+        values = np.abs(result[name][mask])
+        out[name] = {"max": float(values.max()), "min": float(values.min()),
+                     "rms": float(np.sqrt(np.mean(values ** 2)))}
+    return out
