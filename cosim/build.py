@@ -31,6 +31,10 @@ class FmuRecipe:
 
 RECIPES: tuple[FmuRecipe, ...] = (
     FmuRecipe("Platform4DOF", ROOT / "plant_fmu" / "platform4dof_fmu.py", ("plant_fmu", "fmu_support")),
+    FmuRecipe("FuzzyDSCController", ROOT / "controller_fmu" / "fuzzy_dsc_controller_fmu.py",
+              ("controller_fmu", "plant_fmu", "fmu_support")),
+    FmuRecipe("MotionReference", ROOT / "controller_fmu" / "motion_reference_fmu.py",
+              ("controller_fmu", "plant_fmu", "fmu_support")),
 )
 
 

@@ -171,13 +171,12 @@ class FdscSlave(Fmi2Slave):
             return
         try:
             self.initialize_model()
-            self._inputs_changed = True
-            self._refresh()
         except Exception as exc:  # noqa: BLE001
             self._fail(f"initialization of {self.instance_name} failed: {exc}")
             return
-        if self._mode != FAILED:
-            self._mode = STEPPING
+        self._mode = STEPPING
+        self._inputs_changed = True
+        self._refresh()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._mode != STEPPING:
@@ -208,7 +207,14 @@ class FdscSlave(Fmi2Slave):
 
     # ---------------------------------------------------------------- get / set
     def _refresh(self) -> None:
-        if self._inputs_changed and self._mode in (INITIALIZATION, STEPPING):
+        if self._mode == INITIALIZATION:
+            # parameters may still change: outputs come from a provisional model, rebuilt at exit
+            try:
+                self.initialize_model()
+                self.refresh_outputs()
+            except Exception as exc:  # noqa: BLE001
+                self._error(f"computing the initial outputs of {self.instance_name} failed: {exc}")
+        elif self._inputs_changed and self._mode == STEPPING:
             self._inputs_changed = False
             try:
                 self.refresh_outputs()
