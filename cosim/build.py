@@ -67,3 +67,19 @@ def build_fmu(recipe: FmuRecipe, dest: Path = FMU_DIR) -> Path:
 def build_fmus(dest: Path = FMU_DIR) -> list[Path]:
     """Build every FMU of the project into ``dest``."""
     return [build_fmu(r, dest) for r in available_recipes()]
+
+
+def build_all(dest: Path = BUILD_DIR, container: bool = False) -> list[Path]:
+    """Build the FMUs into ``dest/fmus``, the SSP archive into ``dest`` and, on request, the container FMU."""
+    dest = Path(dest)
+    fmus = build_fmus(dest / "fmus")
+    outputs = list(fmus)
+    try:
+        from .ssp import build_ssp
+    except ImportError:  # the SSP writer is optional in a partial checkout
+        return outputs
+    outputs.append(build_ssp(dest / "FuzzyDSCPlatform.ssp", dest / "fmus"))
+    if container:
+        from .container import build_container
+        outputs.append(build_container(dest / "fmus" / "FuzzyDSCPlatformSystem.fmu", dest / "fmus"))
+    return outputs

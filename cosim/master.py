@@ -530,6 +530,13 @@ class CoSimulation:
                               for i, k, v in self.record_columns]
         self._links_into = {name: [link for link in self.links if link.target.name == name]
                             for name in self.instances}
+        position = {name: i for i, name in enumerate(self.order)}
+        # Gauss-Seidel: inputs fed by an FMU earlier in the order are set before the FMU's outputs are read;
+        # inputs fed by a later one (no feedthrough path, e.g. the plant's forces) once all outputs are fresh
+        self._early_links = {name: [k for k in links if position[k.source.name] < position[name]]
+                             for name, links in self._links_into.items()}
+        self._late_links = {name: [k for k in links if position[k.source.name] >= position[name]]
+                            for name, links in self._links_into.items()}
         self._unconnected_inputs = [
             f"{name}.{v.name}" for name, inst in self.instances.items() for v in inst.variables.values()
             if v.causality == "input" and not any(link.target is inst and link.target_name == v.name
@@ -545,9 +552,9 @@ class CoSimulation:
                 inst.check(status, f"fmi2Get{kind}", t)
         inst.io_time += time.perf_counter() - started
 
-    def _gather_inputs(self, name: str) -> None:
+    def _gather_inputs(self, name: str, links: list[_Link] | None = None) -> None:
         ports = self._ports_in[name]
-        for link in self._links_into[name]:
+        for link in self._links_into[name] if links is None else links:
             source_view = self._ports_out[link.source.name][link.source_kind].view
             v = source_view[link.source_index]
             if link.factor != 1.0 or link.offset != 0.0:
@@ -566,10 +573,16 @@ class CoSimulation:
     def _propagate(self, t: float) -> None:
         """Make all inputs consistent at t, in dependency order (Gauss-Seidel)."""
         for name in self.order:
-            if self._links_into[name]:
-                self._gather_inputs(name)
+            early = self._early_links[name]
+            if early:
+                self._gather_inputs(name, early)
                 self._set_inputs(name, t)
             self._get_outputs(name, t)
+        for name in self.order:
+            late = self._late_links[name]
+            if late:
+                self._gather_inputs(name, late)
+                self._set_inputs(name, t)
 
     # ------------------------------------------------------------------ run
     def initialize(self) -> None:

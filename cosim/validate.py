@@ -1,0 +1,50 @@
+"""Validation and description of FMUs and SSPs for ``fdsc validate`` and ``fdsc info``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterable
+
+
+def validate_fmu_file(path: Path) -> list[str]:
+    """Problems fmpy's validator finds in an FMU (empty when it is valid)."""
+    from fmpy.validation import validate_fmu
+    if not path.exists():
+        return [f"{path} does not exist"]
+    try:
+        return [str(p) for p in validate_fmu(str(path))]
+    except Exception as exc:  # noqa: BLE001 - a broken archive is a problem, not a crash
+        return [f"cannot read {path}: {exc}"]
+
+
+def validate_paths(paths: Iterable[Path]) -> list[tuple[Path, list[str]]]:
+    """Validate FMUs (fmpy) and SSPs (SSP 1.0 schemas, references) and list the problems per file."""
+    out = []
+    for path in paths:
+        if path.suffix == ".fmu":
+            out.append((path, validate_fmu_file(path)))
+        elif path.suffix == ".ssp" or path.is_dir():
+            from .ssp import validate_ssp
+            out.append((path, validate_ssp(path)))
+        else:
+            out.append((path, [f"{path}: not an .fmu or .ssp file"]))
+    return out
+
+
+def describe(path: Path) -> str:
+    """Human-readable summary of an FMU (variables with causality and unit) or an SSP (components, sets)."""
+    if not path.exists():
+        raise FileNotFoundError(f"{path} does not exist")
+    if path.suffix == ".fmu":
+        from fmpy import read_model_description
+        md = read_model_description(str(path), validate=False)
+        lines = [f"{md.modelName} (FMI {md.fmiVersion}, {md.generationTool})", md.description or ""]
+        for causality in ("input", "output", "parameter"):
+            variables = [v for v in md.modelVariables if v.causality == causality]
+            lines.append(f"{causality}s ({len(variables)}):")
+            for v in variables:
+                unit = f" [{v.unit}]" if v.unit else ""
+                lines.append(f"  {v.name}{unit} {v.type} start={v.start} - {v.description or ''}")
+        return "\n".join(lines)
+    from .ssp import describe_ssp
+    return describe_ssp(path)
