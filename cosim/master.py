@@ -462,6 +462,7 @@ class CoSimulation:
         except Exception:
             self.close()
             raise
+        self._multiples = {name: c.step_multiple for name, c in system.components.items()}
         self._ports_in: dict[str, dict[str, _Port]] = {}
         self._ports_out: dict[str, dict[str, _Port]] = {}
         self._build_ports()
@@ -570,14 +571,20 @@ class CoSimulation:
                 inst.check(status, f"fmi2Set{kind}", t)
         inst.io_time += time.perf_counter() - started
 
-    def _propagate(self, t: float) -> None:
-        """Make all inputs consistent at t, in dependency order (Gauss-Seidel)."""
+    def _propagate(self, t: float, step_index: int = 0) -> None:
+        """Make all inputs consistent at t, in dependency order (Gauss-Seidel).
+
+        An FMU stepping at a multiple m of the base step is read only at its own communication points: in
+        between, its outputs hold the values of its last step end.
+        """
+        multiples = self._multiples
         for name in self.order:
             early = self._early_links[name]
             if early:
                 self._gather_inputs(name, early)
                 self._set_inputs(name, t)
-            self._get_outputs(name, t)
+            if step_index % multiples[name] == 0:
+                self._get_outputs(name, t)
         for name in self.order:
             late = self._late_links[name]
             if late:
@@ -605,12 +612,8 @@ class CoSimulation:
 
     @staticmethod
     def _callbacks_of(inst: Instance) -> Any:
-        from ctypes import byref
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(inst._callbacks))
-        except Exception:  # noqa: BLE001 - plain messages still arrive without the proxy
-            pass
+        """The instance's own callbacks; fmpy's variadic logger proxy is process-global, so it is not used
+        (messages arrive unformatted, which is what pythonfmu sends anyway)."""
         return inst._callbacks
 
     def run(self) -> SimulationResult:
@@ -673,10 +676,11 @@ class CoSimulation:
                 step_index += 1
                 t = o.start_time + step_index * o.step
                 if o.coupling == "gauss-seidel":
-                    self._propagate(t)
+                    self._propagate(t, step_index)
                 else:
                     for name in order:
-                        self._get_outputs(name, t)
+                        if step_index % multiples[name] == 0:
+                            self._get_outputs(name, t)
                     if o.coupling == "jacobi":
                         for name in order:
                             if self._links_into[name]:
@@ -695,6 +699,8 @@ class CoSimulation:
                     bar.update(100)
         except MasterError as exc:
             error = exc
+        except SystemDefinitionError:
+            raise
         except Exception as exc:  # noqa: BLE001 - keep the rows, report one clear error
             error = MasterError(f"co-simulation failed at t = {t:.9g} s: {exc}", time=t)
         finally:
