@@ -7,7 +7,12 @@ advances once per communication step. pythonfmu finds the class by ``class <Name
 from __future__ import annotations
 
 from controller_fmu.dsc import DSCController, DSCGains, reference_to_joint_space
-from controller_fmu.fuzzy import DELTA_GAMMA_DEFAULT, DELTA_L_DEFAULT, channels_from_values, fuzzy_parameter_table
+from controller_fmu.fuzzy import (
+    DELTA_GAMMA_DEFAULT,
+    DELTA_L_DEFAULT,
+    channels_from_values,
+    fuzzy_parameter_table,
+)
 from fmu_support.slave import FdscSlave as Fmi2Slave
 from plant_fmu.parameters import DESCRIPTIONS, ROBOT_FIELDS, UNITS, PlatformParameters
 

@@ -9,11 +9,17 @@ from __future__ import annotations
 import os
 from dataclasses import fields
 
-from controller_fmu.reference import (PROFILE_TABLE, ReferenceSettings, legs_outside_stroke, load_table,
-                                      reference_pose)
+from pythonfmu.enums import Fmi2Status
+
+from controller_fmu.reference import (
+    PROFILE_TABLE,
+    ReferenceSettings,
+    legs_outside_stroke,
+    load_table,
+    reference_pose,
+)
 from fmu_support.slave import FdscSlave as Fmi2Slave
 from plant_fmu.parameters import DESCRIPTIONS, UNITS, PlatformParameters
-from pythonfmu.enums import Fmi2Status
 
 OUTPUTS = (("pz_ref", "m", "Reference heave of the panel centre"), ("alpha_ref", "rad", "Reference roll"),
            ("beta_ref", "rad", "Reference pitch"), ("gamma_ref", "rad", "Reference yaw"),

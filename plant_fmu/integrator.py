@@ -8,8 +8,8 @@ usually costs one Runge-Kutta step.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 Derivative = Callable[[float, Sequence[float]], list]
 
@@ -72,7 +72,6 @@ def integrate(f: Derivative, t0: float, y0: Sequence[float], k0: Sequence[float]
     """
     a_rows = tableau.a
     c = tableau.c
-    b = tableau.b
     e = tableau.e
     stages = len(c)
     exponent = -1.0 / tableau.order  # the error estimate is of order p-1 -> local error ~ h^p

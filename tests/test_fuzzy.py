@@ -147,9 +147,9 @@ def test_consequent_offsets_and_z_offset_enter() -> None:
 
 
 def test_default_channels_match_table_2_with_restoring_signs() -> None:
-    assert F1 == FuzzyChannel(0.01, 550.0, -20.0, 0.0, -2000.0, -550.0, -20.0)
+    assert FuzzyChannel(0.01, 550.0, -20.0, 0.0, -2000.0, -550.0, -20.0) == F1
     assert F2 == F3 == FuzzyChannel(0.01, 500.0, -20.0, 0.0, -1000.0, -500.0, -20.0)
-    assert F4 == FuzzyChannel(0.02, 0.0, -20.0, 0.0, -0.1, 0.0, -20.0)
+    assert FuzzyChannel(0.02, 0.0, -20.0, 0.0, -0.1, 0.0, -20.0) == F4
     c = default_channels(delta_l=0.005, delta_gamma=0.03)
     assert [ch.delta for ch in c] == [0.005, 0.005, 0.005, 0.03]
 

@@ -8,6 +8,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from fmi_helpers import Slave
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
@@ -15,8 +16,6 @@ from plant_fmu import dynamics
 from plant_fmu.parameters import PlatformParameters
 from plant_fmu.platform import PlatformSimulator
 from plant_fmu.reference_result import INPUTS, OUTPUTS, REFERENCE_FILE, read_csv, simulate_reference
-
-from fmi_helpers import Slave
 
 MEASURED = ("l1", "l2", "l3", "gamma", "dl1", "dl2", "dl3", "dgamma")
 HOLD = (10.0 + 30.0 / 3.0) * 9.8 + 900.0 / 3.0  # robot gravity plus a third of the person per leg [N]
