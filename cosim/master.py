@@ -457,9 +457,10 @@ def _versions() -> dict[str, str]:
 class CoSimulation:
     """A loaded system, ready to initialize and step; use :func:`simulate` for the common case."""
 
-    def __init__(self, system: System, options: RunOptions) -> None:
+    def __init__(self, system: System, options: RunOptions, reuse: bool = False) -> None:
         self.system = system
         self.options = options
+        self.reuse = reuse  # keep the instances after a run and fmi2Reset them for the next (sweeps)
         self.instances: dict[str, Instance] = {}
         try:
             for name, component in system.components.items():
@@ -599,15 +600,28 @@ class CoSimulation:
                 self._set_inputs(name, t)
 
     # ------------------------------------------------------------------ run
-    def initialize(self) -> None:
-        """Instantiate, set parameters, initialization mode with propagated initial outputs."""
+    def initialize(self, overrides: dict[str, Any] | None = None) -> None:
+        """Instantiate (or fmi2Reset a kept instance), set parameters, initialization mode with propagated
+        initial outputs. ``overrides``: {'instance.variable': value} on top of the components' values."""
         o = self.options
+        extra: dict[str, dict[str, Any]] = {}
+        for key, value in (overrides or {}).items():
+            instance, variable = split_name(key)
+            if instance not in self.instances:
+                raise SystemDefinitionError(f"unknown component {instance!r} in {key!r}")
+            extra.setdefault(instance, {})[variable] = value
         for name in self.order:
             inst = self.instances[name]
-            inst.slave.instantiate(loggingOn=True, callbacks=self._callbacks_of(inst))
-            inst.instantiated = True
-            inst.check(0, "fmi2Instantiate", o.start_time)
-            inst.set_values(inst.component.parameters, o.start_time)
+            inst.messages.clear()
+            inst.error_logged = False
+            inst.step_time = inst.io_time = 0.0
+            if inst.instantiated:
+                inst.call("fmi2Reset", o.start_time, inst.slave.reset)
+            else:
+                inst.slave.instantiate(loggingOn=True, callbacks=self._callbacks_of(inst))
+                inst.instantiated = True
+                inst.check(0, "fmi2Instantiate", o.start_time)
+            inst.set_values({**inst.component.parameters, **extra.get(name, {})}, o.start_time)
             inst.call("fmi2SetupExperiment", o.start_time,
                       lambda s=inst.slave: s.setupExperiment(startTime=o.start_time, stopTime=o.stop_time))
             inst.call("fmi2EnterInitializationMode", o.start_time, inst.slave.enterInitializationMode)
@@ -623,8 +637,11 @@ class CoSimulation:
         (messages arrive unformatted, which is what pythonfmu sends anyway)."""
         return inst._callbacks
 
-    def run(self) -> SimulationResult:
-        """Initialize, step to the stop time, record; on failure the rows so far are kept and written."""
+    def run(self, parameters: dict[str, Any] | None = None) -> SimulationResult:
+        """Initialize, step to the stop time, record; on failure the rows so far are kept and written.
+
+        ``parameters`` ({'instance.variable': value}) override the system's values for this run only.
+        """
         o = self.options
         n_steps = int(round((o.stop_time - o.start_time) / o.step))
         n_rows = n_steps // o.record_every + 2
@@ -642,7 +659,7 @@ class CoSimulation:
         bar = None
         step_index = 0
         try:
-            self.initialize()
+            self.initialize(parameters)
             bar = self._progress_bar(n_steps)
             if o.coupling == "jacobi":
                 for name in order:
@@ -713,7 +730,10 @@ class CoSimulation:
         finally:
             if bar is not None:
                 bar.close()
-            self.close()
+            if self.reuse and not any(inst.fatal for inst in self.instances.values()):
+                self._terminate_all()
+            else:
+                self.close()
         wall = time.perf_counter() - wall_start
         simulated = t - o.start_time
         stats = {
@@ -736,6 +756,8 @@ class CoSimulation:
             "unconnected_inputs": self._unconnected_inputs,
             **self.system.metadata,
         }
+        if parameters:
+            metadata["overrides"] = dict(parameters)
         if error is not None:
             metadata["error"] = str(error)
         result = SimulationResult(columns, rows[:count].copy(), metadata, stats)
@@ -754,6 +776,15 @@ class CoSimulation:
             return None
         from tqdm import tqdm
         return tqdm(total=n_steps, unit="step", desc=self.system.name, leave=False)
+
+    def _terminate_all(self) -> None:
+        """Terminate every instance but keep it loaded for an fmi2Reset (reuse across runs)."""
+        for inst in self.instances.values():
+            if inst.instantiated:
+                try:
+                    inst.slave.terminate()
+                except Exception:  # noqa: BLE001 - the next fmi2Reset reports a broken instance
+                    pass
 
     def close(self) -> None:
         """Free every instance and remove its extracted files."""

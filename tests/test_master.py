@@ -123,3 +123,19 @@ def test_cli_run_reports_failure_as_one_line(fmu_dir, tmp_path) -> None:
     assert proc.returncode == 1
     assert "m_p must be > 0 kg, got -3.0" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_reused_instances_give_the_same_results_as_fresh_ones(fmu_dir) -> None:
+    from cosim.master import CoSimulation, RunOptions
+    cosim = CoSimulation(paper_system(fmu_dir), RunOptions(stop_time=0.5), reuse=True)
+    try:
+        heavy = cosim.run({"plant.m_h": 1500 / 9.8})
+        default = cosim.run()
+        dsc = cosim.run({"controller.use_fuzzy": False})
+    finally:
+        cosim.close()
+    fresh = simulate(paper_system(fmu_dir, parameters={"plant.m_h": 1500 / 9.8}), stop_time=0.5)
+    np.testing.assert_array_equal(heavy.rows, fresh.rows)
+    np.testing.assert_array_equal(default.rows, simulate(paper_system(fmu_dir), stop_time=0.5).rows)
+    np.testing.assert_array_equal(dsc.rows, simulate(paper_system(fmu_dir, use_fuzzy=False), stop_time=0.5).rows)
+    assert np.max(np.abs(heavy["plant.l1"] - default["plant.l1"])) > 1e-4
