@@ -59,7 +59,9 @@ def _run_options(args: argparse.Namespace, system: Any, output: Path | None) -> 
                 step=args.step if args.step is not None else experiment.get("step", 1e-3),
                 coupling=args.coupling, record=tuple(args.record or ("*",)), record_every=args.record_every,
                 output=output, progress=False if args.quiet else None, real_time=args.real_time,
-                speed=args.speed)
+                speed=args.speed, checkpoint_every=args.checkpoint_every,
+                checkpoint_file=Path(args.checkpoint_file) if args.checkpoint_file else None,
+                resume=Path(args.resume) if args.resume else None)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -160,6 +162,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-o", default="results/results.csv", help="results CSV (sidecar .json beside)")
     p.add_argument("--real-time", action="store_true", help="pace the run to wall-clock time")
     p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per wall second with --real-time")
+    p.add_argument("--checkpoint-every", type=float, metavar="SECONDS",
+                   help="save FMU states and rows every so many simulated seconds")
+    p.add_argument("--checkpoint-file", help="checkpoint file (default: <output>.checkpoint.npz)")
+    p.add_argument("--resume", metavar="FILE", help="continue a run from a checkpoint file")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
     p.set_defaults(func=cmd_run)
 
@@ -185,6 +191,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("info", help="describe an FMU or an SSP")
     p.add_argument("path", help="FMU or SSP file")
     p.set_defaults(func=cmd_info)
+
+    import importlib.util
+    if importlib.util.find_spec("cosim.sweep") is not None:
+        from .sweep import add_sweep_parser
+        add_sweep_parser(sub)
     return parser
 
 

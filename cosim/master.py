@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import fnmatch
+import json
 import logging
 import math
 import shutil
@@ -420,6 +421,9 @@ class RunOptions:
     progress: bool | None = None  # None: only on a terminal and for runs expected to last > 1 s
     real_time: bool = False
     speed: float = 1.0
+    checkpoint_every: float | None = None  # simulated seconds between checkpoints
+    checkpoint_file: Path | None = None  # default: <output>.checkpoint.npz
+    resume: Path | None = None  # continue from this checkpoint
 
     def __post_init__(self) -> None:
         for name in ("start_time", "stop_time", "step", "speed"):
@@ -436,6 +440,12 @@ class RunOptions:
             raise ValueError(f"record_every must be an integer >= 1, got {self.record_every!r}")
         if self.speed <= 0.0:
             raise ValueError(f"speed must be > 0, got {self.speed!r}")
+        if self.checkpoint_every is not None:
+            if not math.isfinite(self.checkpoint_every) or self.checkpoint_every < self.step:
+                raise ValueError(f"checkpoint_every must be >= the step {self.step!r} s, got "
+                                 f"{self.checkpoint_every!r}")
+            if self.checkpoint_file is None and self.output is None:
+                raise ValueError("checkpoint_every needs checkpoint_file or output to name the checkpoint")
         n = (self.stop_time - self.start_time) / self.step
         if abs(n - round(n)) > 1e-6 * max(1.0, n):
             raise ValueError(f"stop_time - start_time = {self.stop_time - self.start_time!r} s is not a whole "
@@ -658,10 +668,21 @@ class CoSimulation:
         multiples = {name: self.system.components[name].step_multiple for name in order}
         bar = None
         step_index = 0
+        checkpoint_steps = 0 if o.checkpoint_every is None else max(1, round(o.checkpoint_every / o.step))
+        resumed_at = -1
         try:
             self.initialize(parameters)
             bar = self._progress_bar(n_steps)
-            if o.coupling == "jacobi":
+            if o.resume is not None:
+                step_index, count = self._read_checkpoint(Path(o.resume), rows, columns)
+                resumed_at = step_index
+                t = o.start_time + step_index * o.step
+                if bar is not None:
+                    bar.update(step_index)
+            if o.coupling == "jacobi" and resumed_at >= 0:
+                for name in order:  # the inputs are part of the restored FMU states
+                    self._get_outputs(name, t)
+            elif o.coupling == "jacobi":
                 for name in order:
                     self._get_outputs(name, t)
                 for name in order:
@@ -674,7 +695,7 @@ class CoSimulation:
             else:
                 self._propagate(t)
             while True:
-                if step_index % o.record_every == 0 or step_index == n_steps:
+                if (step_index % o.record_every == 0 or step_index == n_steps) and step_index != resumed_at:
                     row = rows[count]
                     row[0] = t
                     for j, (view, index) in enumerate(slots, start=1):
@@ -682,6 +703,8 @@ class CoSimulation:
                     count += 1
                 if step_index == n_steps:
                     break
+                if checkpoint_steps and step_index % checkpoint_steps == 0 and step_index != resumed_at:
+                    self._write_checkpoint(step_index, rows[:count], columns)
                 if o.coupling == "fmpy-ssp":
                     # fmpy's runner: inputs from the outputs read before the previous step, then step
                     for name in order:
@@ -776,6 +799,64 @@ class CoSimulation:
             return None
         from tqdm import tqdm
         return tqdm(total=n_steps, unit="step", desc=self.system.name, leave=False)
+
+    def checkpoint_path(self) -> Path:
+        """Where checkpoints are written: ``checkpoint_file`` or ``<output>.checkpoint.npz``."""
+        o = self.options
+        if o.checkpoint_file is not None:
+            return Path(o.checkpoint_file)
+        out = Path(o.output)
+        return out.with_name(out.name + ".checkpoint.npz")
+
+    def _write_checkpoint(self, step_index: int, rows: np.ndarray, columns: list[str]) -> None:
+        """Save the FMU states, the step index and the rows so far (atomically: temp file, then rename)."""
+        states = {}
+        for name, inst in self.instances.items():
+            state = inst.slave.getFMUstate()
+            try:
+                states[name] = inst.slave.serializeFMUstate(state)
+            finally:
+                inst.slave.freeFMUstate(state)
+            inst.check(0, "fmi2SerializeFMUstate", self.options.start_time + step_index * self.options.step)
+        header = {"step_index": step_index, "columns": columns, "system": self.system.name,
+                  "step": self.options.step, "start_time": self.options.start_time,
+                  "coupling": self.options.coupling, "instances": list(states)}
+        path = self.checkpoint_path()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        temporary = path.with_name(path.name + ".tmp.npz")
+        arrays = {f"state_{n}": np.frombuffer(b, dtype=np.uint8) for n, b in states.items()}
+        np.savez(temporary, rows=rows, header=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8),
+                 **arrays)
+        temporary.replace(path)
+
+    def _read_checkpoint(self, path: Path, rows: np.ndarray, columns: list[str]) -> tuple[int, int]:
+        """Restore the FMU states and rows of a checkpoint; return (step index, rows restored)."""
+        if not path.exists():
+            raise SystemDefinitionError(f"checkpoint {path} does not exist")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                header = json.loads(bytes(data["header"]).decode())
+                saved_rows = np.array(data["rows"])
+                states = {n: bytes(data[f"state_{n}"]) for n in header["instances"]}
+        except (OSError, ValueError, KeyError) as exc:
+            raise SystemDefinitionError(f"checkpoint {path} is not readable: {exc}") from None
+        o = self.options
+        for key, mine in (("columns", columns), ("step", o.step), ("start_time", o.start_time),
+                          ("coupling", o.coupling), ("instances", list(self.instances))):
+            if header.get(key) != mine:
+                raise SystemDefinitionError(f"checkpoint {path} does not match this run: its {key} is "
+                                            f"{header.get(key)!r}, the run's is {mine!r}")
+        step_index = int(header["step_index"])
+        t = o.start_time + step_index * o.step
+        for name, blob in states.items():
+            inst = self.instances[name]
+            state = inst.slave.deSerializeFMUstate(blob)
+            inst.slave.setFMUstate(state)
+            inst.slave.freeFMUstate(state)
+            inst.check(0, "fmi2SetFMUstate", t)
+        count = len(saved_rows)
+        rows[:count] = saved_rows
+        return step_index, count
 
     def _terminate_all(self) -> None:
         """Terminate every instance but keep it loaded for an fmi2Reset (reuse across runs)."""

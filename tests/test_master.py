@@ -139,3 +139,17 @@ def test_reused_instances_give_the_same_results_as_fresh_ones(fmu_dir) -> None:
     np.testing.assert_array_equal(default.rows, simulate(paper_system(fmu_dir), stop_time=0.5).rows)
     np.testing.assert_array_equal(dsc.rows, simulate(paper_system(fmu_dir, use_fuzzy=False), stop_time=0.5).rows)
     assert np.max(np.abs(heavy["plant.l1"] - default["plant.l1"])) > 1e-4
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])
+def test_checkpoint_and_resume_give_the_uninterrupted_result(fmu_dir, tmp_path, coupling) -> None:
+    whole = simulate(paper_system(fmu_dir), stop_time=1.0, coupling=coupling)
+    checkpoint = tmp_path / "run.ckpt.npz"
+    # an interrupted run (it stops at 0.7 s) leaves checkpoints every 0.3 s; the last one is at t = 0.6 s
+    simulate(paper_system(fmu_dir), stop_time=0.7, coupling=coupling, checkpoint_every=0.3,
+             checkpoint_file=checkpoint)
+    resumed = simulate(paper_system(fmu_dir), stop_time=1.0, coupling=coupling, resume=checkpoint)
+    np.testing.assert_array_equal(resumed.rows, whole.rows)
+    # a checkpoint of another run is refused with the reason
+    with pytest.raises(SystemDefinitionError, match="its step is 0.001"):
+        simulate(paper_system(fmu_dir), stop_time=1.0, step=2e-3, coupling=coupling, resume=checkpoint)
