@@ -6,6 +6,8 @@ advances once per communication step. pythonfmu finds the class by ``class <Name
 
 from __future__ import annotations
 
+import math
+
 from controller_fmu.dsc import DSCController, DSCGains, reference_to_joint_space
 from controller_fmu.fuzzy import (
     DELTA_GAMMA_DEFAULT,
@@ -115,14 +117,18 @@ class FuzzyDSCController(Fmi2Slave):
         x = [values[vr] for vr in self._input_vrs]
         q_ref, dq_ref = reference_to_joint_space(self.params, x[0:4], x[4:8])
         out = self.core.evaluate(q_ref, dq_ref, x[8:12], x[12:16])
-        for vr, v in zip(self._output_vrs, (*out.u, *out.u_unsaturated, *out.e1, *out.F_ff)):
-            values[vr] = v
+        self.publish(self._output_vrs, (*out.u, *out.u_unsaturated, *out.e1, *out.F_ff))
 
     def step_model(self, t: float, dt: float) -> None:
         if self._inputs_changed:
             self._inputs_changed = False
             self.refresh_outputs()
+        before = self.core.get_state()
         self.core.advance(dt)
+        x2d = self.core.get_state()["x2d"]
+        if not all(math.isfinite(v) for v in x2d):
+            self.core.set_state(before)
+            raise ValueError(f"the DSC filter state would be {x2d!r}; the step is refused")
 
     def model_state(self) -> dict:
         return {} if self.core is None else self.core.get_state()

@@ -86,9 +86,7 @@ class MotionReference(Fmi2Slave):
 
     def _publish(self, t: float) -> None:
         pose = reference_pose(self.settings, t, self.table)
-        values = self._values
-        for vr, v in zip(self._output_vrs, pose):
-            values[vr] = v
+        self.publish(self._output_vrs, pose)
         outside = legs_outside_stroke(self.geometry, pose)
         if outside:
             self.violations += 1

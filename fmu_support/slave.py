@@ -114,6 +114,16 @@ class FdscSlave(Fmi2Slave):
         """Set an output or local variable from the model code."""
         self._values[self._by_name[name]] = value
 
+    def publish(self, vrs: list[int], values: Any) -> None:
+        """Write computed outputs, all or none: raises ValueError naming the first non-finite one."""
+        values = tuple(values)
+        for vr, v in zip(vrs, values):
+            if not math.isfinite(v):
+                raise ValueError(f"output {self._spec[vr][0]} would be {v!r}; the outputs keep their last values")
+        store = self._values
+        for vr, v in zip(vrs, values):
+            store[vr] = v
+
     # ---------------------------------------------------------------- model hooks
     def initialize_model(self) -> None:
         """Called when initialization ends: validate parameters (raise ValueError) and set up the core."""

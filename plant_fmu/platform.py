@@ -25,7 +25,7 @@ class IntegratorSettings:
     rtol: float = 1e-6
     atol: float = 1e-9
     integrator: int = 0  # 0 Bogacki-Shampine 3(2), 1 Dormand-Prince 5(4)
-    max_steps: int = 100000  # per communication step; bounds the work of one doStep
+    max_steps: int = 20000  # per communication step; bounds the work (and the time) of one doStep
 
     def __post_init__(self) -> None:
         for name in ("rtol", "atol"):

@@ -95,11 +95,8 @@ class Platform4DOF(Fmi2Slave):
 
     def _publish(self) -> None:
         core = self.core
-        values = self._values
         pz, alpha, beta = core.pose()
-        outputs = (*core.y, pz, alpha, beta, *core.applied)
-        for vr, v in zip(self._output_vrs, outputs):
-            values[vr] = v
+        self.publish(self._output_vrs, (*core.y, pz, alpha, beta, *core.applied))
         self.set_value("end_stop_hits", core.end_stop_hits)
 
     def step_model(self, t: float, dt: float) -> None:
