@@ -573,10 +573,11 @@ class CoSimulation:
 
     def _gather_inputs(self, name: str, links: list[_Link] | None = None) -> None:
         ports = self._ports_in[name]
+        transform = self.options.coupling != "fmpy-ssp"  # fmpy's runner ignores LinearTransformation
         for link in self._links_into[name] if links is None else links:
             source_view = self._ports_out[link.source.name][link.source_kind].view
             v = source_view[link.source_index]
-            if link.factor != 1.0 or link.offset != 0.0:
+            if transform and (link.factor != 1.0 or link.offset != 0.0):
                 v = link.factor * v + link.offset
             ports[link.target_kind].view[link.target_index] = v
 
@@ -690,12 +691,12 @@ class CoSimulation:
                         self._gather_inputs(name)
                         self._set_inputs(name, t)
             elif o.coupling == "fmpy-ssp":
-                for name in order:
-                    self._get_outputs(name, t)
+                pass  # fmpy's runner reads no outputs after initialization: every input starts at 0
             else:
                 self._propagate(t)
             while True:
-                if (step_index % o.record_every == 0 or step_index == n_steps) and step_index != resumed_at:
+                if (step_index % o.record_every == 0 or step_index == n_steps) and step_index != resumed_at \
+                        and o.coupling != "fmpy-ssp":
                     row = rows[count]
                     row[0] = t
                     for j, (view, index) in enumerate(slots, start=1):
@@ -733,6 +734,13 @@ class CoSimulation:
                             if self._links_into[name]:
                                 self._gather_inputs(name)
                                 self._set_inputs(name, t)
+                    elif (step_index - 1) % o.record_every == 0:
+                        # fmpy's runner: the row holds the outputs after the step, stamped with its start
+                        row = rows[count]
+                        row[0] = t - o.step
+                        for j, (view, index) in enumerate(slots, start=1):
+                            row[j] = view[index]
+                        count += 1
                 if o.real_time:
                     target = wall_start + (t - o.start_time) / o.speed
                     lateness = time.perf_counter() - target

@@ -167,7 +167,7 @@ def _extract(archive: Path, dest: Path) -> None:
             mode = info.external_attr >> 16
             if stat.S_ISLNK(mode):
                 raise SspError(f"{archive}: refusing archive member {info.filename!r}: it is a symbolic link")
-            if mode and not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+            if stat.S_IFMT(mode) not in (0, stat.S_IFREG, stat.S_IFDIR):
                 raise SspError(f"{archive}: refusing archive member {info.filename!r}: not a regular file")
             if info.flag_bits & 0x1:
                 raise SspError(f"{archive}: refusing archive member {info.filename!r}: it is encrypted")
@@ -252,24 +252,55 @@ def _where(display: str, element: Any) -> str:
     return f"{display}, line {element.sourceline}, <{_qname(element)}{attrs}>"
 
 
-def _parse_xml(path: Path, display: str) -> Any:
-    """Parse an XML file without DTDs, entities or network access; return the root element."""
+class _DtdFound(Exception):
+    pass
+
+
+def _refuse_dtd(data: bytes, display: str) -> None:
+    """Raise for a document type declaration, before any entity is declared or expanded (stdlib expat)."""
+    from xml.parsers import expat
+
+    def found(*args: object) -> None:
+        raise _DtdFound
+
+    scanner = expat.ParserCreate()
+    scanner.StartDoctypeDeclHandler = found
+    scanner.EntityDeclHandler = found
+    scanner.ExternalEntityRefHandler = found
     try:
-        size = path.stat().st_size
-    except OSError as exc:
-        raise SspError(f"{display}: cannot read: {exc}") from None
-    if size > MAX_XML_BYTES:
-        raise SspError(f"{display}: {size} bytes, larger than the limit of {MAX_XML_BYTES} for an XML file")
+        scanner.Parse(data, True)
+    except _DtdFound:
+        raise SspError(f"{display}: refusing XML with a DTD (<!DOCTYPE ...>): entity declarations, and so "
+                       "external entities and entity expansion, are not allowed") from None
+    except expat.ExpatError as exc:
+        raise SspError(f"{display}: not well-formed XML: {exc}") from None
+
+
+def _parse_bytes(data: bytes, display: str) -> Any:
+    """Parse XML without DTDs, entities or network access; return the root element."""
+    _refuse_dtd(data, display)
     parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, dtd_validation=False,
                              huge_tree=False, remove_comments=False)
     try:
-        tree = etree.parse(str(path), parser)
+        root = etree.fromstring(data, parser)
     except etree.XMLSyntaxError as exc:
         raise SspError(f"{display}: not well-formed XML: {exc}") from None
-    if tree.docinfo.doctype or tree.docinfo.internalDTD is not None or tree.docinfo.externalDTD is not None:
-        raise SspError(f"{display}: refusing XML with a DTD (<!DOCTYPE ...>): entity declarations are not "
-                       "allowed in SSP files")
-    return tree.getroot()
+    info = root.getroottree().docinfo
+    if info.doctype or info.internalDTD is not None or info.externalDTD is not None:
+        raise SspError(f"{display}: refusing XML with a DTD (<!DOCTYPE ...>)")
+    return root
+
+
+def _parse_xml(path: Path, display: str) -> Any:
+    """Read (at most :data:`MAX_XML_BYTES`) and parse an XML file safely; return the root element."""
+    try:
+        size = path.stat().st_size
+        if size > MAX_XML_BYTES:
+            raise SspError(f"{display}: {size} bytes, larger than the limit of {MAX_XML_BYTES} for an XML file")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise SspError(f"{display}: cannot read: {exc}") from None
+    return _parse_bytes(data, display)
 
 
 @cache
@@ -588,6 +619,9 @@ def list_parameter_sets(package: SspPackage, ssd: Ssd) -> dict[str, list[Paramet
             continue
         file_display = package.display(path)
         root = _parse_xml(path, file_display)
+        problems = _schema_problems(root, "SystemStructureParameterValues.xsd", file_display)
+        if problems:
+            raise SspError(problems[0])
         pset = _read_parameter_set(root, file_display, path.relative_to(package.root).as_posix())
         add(path.stem, pset)
         add(pset.name, pset)
@@ -623,13 +657,7 @@ def _fmu_variables(path: Path, display: str) -> tuple[str, dict[str, _FmuVariabl
             data = zf.read(info)
     except (zipfile.BadZipFile, KeyError, OSError) as exc:
         raise SspError(f"{display}: not a readable FMU: {exc}") from None
-    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False)
-    try:
-        tree = etree.fromstring(data, parser).getroottree()
-    except etree.XMLSyntaxError as exc:
-        raise SspError(f"{display}: modelDescription.xml is not well-formed: {exc}") from None
-    if tree.docinfo.doctype or tree.docinfo.internalDTD is not None:
-        raise SspError(f"{display}: refusing a modelDescription.xml with a DTD")
+    _parse_bytes(data, f"{display}: modelDescription.xml")
     try:
         md = read_model_description(str(path), validate=False)
     except Exception as exc:  # noqa: BLE001 - any reader failure is a broken FMU
@@ -661,7 +689,6 @@ def _unit_hint(ssd: Ssd, source_unit: str | None, target_unit: str | None) -> st
 class _Resolved:
     system: System
     unconnected_inputs: list[str]
-    applied: list[str]
 
 
 class _Resolver:
@@ -773,14 +800,11 @@ class _Resolver:
 
     def build(self, parameter_set: str | None, available: dict[str, list[ParameterSet]]) -> _Resolved:
         values: dict[tuple[str, str], Any] = {}
-        applied: list[str] = []
         for c in self.ssd.components.values():
             for b in c.bindings:
                 self.apply(values, b.parameter_set, c.name, b.prefix, f"as bound to {c.name!r} at {b.display}")
-                applied.append(b.parameter_set.name)
         for b in self.ssd.system_bindings:
             self.apply(values, b.parameter_set, None, b.prefix, f"as bound to the system at {b.display}")
-            applied.append(b.parameter_set.name)
         chosen = None
         if parameter_set:
             candidates = available.get(parameter_set)
@@ -800,7 +824,6 @@ class _Resolver:
                                f"as bound at {b.display}")
             else:
                 self.apply(values, chosen, None, "", "at the system level, as picked by name")
-            applied.append(chosen.name)
         parameters: dict[str, dict[str, Any]] = {name: {} for name in self.ssd.components}
         for (component, variable), value in values.items():
             parameters[component][variable] = value
@@ -831,7 +854,7 @@ class _Resolver:
             "parameter_sets": sorted({p.name for sets in available.values() for p in sets}),
             "unconnected_inputs": unconnected,
         })
-        return _Resolved(system, unconnected, applied)
+        return _Resolved(system, unconnected)
 
 
 def load_ssp(path: Path | str, parameter_set: str | None = None) -> System:

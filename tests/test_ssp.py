@@ -3,9 +3,12 @@ transformations, unconnected inputs), clear errors for malformed files and refus
 
 from __future__ import annotations
 
+import copy
 import gc
+import io
 import json
 import os
+import pickle
 import shutil
 import stat
 import subprocess
@@ -195,6 +198,30 @@ def test_parameter_set_by_file_stem_or_set_name(variant) -> None:
         load_ssp(path, parameter_set="nobody_else")
 
 
+def test_inline_sets_prefix_and_precedence(variant) -> None:
+    """Inline ParameterValues; a system-level binding with prefix wins over the component level."""
+    path = variant(
+        ('        </ssd:Connectors>\n      </ssd:Component>\n      <ssd:Component name="plant"',
+         '        </ssd:Connectors>\n        <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>'
+         '<ssv:ParameterSet version="1.0" name="inline_dsc"><ssv:Parameters><ssv:Parameter name="use_fuzzy">'
+         '<ssv:Boolean value="0"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>'
+         '</ssd:ParameterBinding></ssd:ParameterBindings>\n      </ssd:Component>\n      <ssd:Component name="plant"'),
+        ('one flat system">\n', 'one flat system">\n    <ssd:ParameterBindings><ssd:ParameterBinding '
+                                'source="resources/light.ssv" prefix="plant."/></ssd:ParameterBindings>\n'))
+    light = (path / "resources" / "paper_driver_900N.ssv").read_text()
+    light = light.replace('name="paper_driver_900N"', 'name="light"').replace('"91.83673469387755"', '"50"')
+    (path / "resources" / "light.ssv").write_text(light)
+    assert validate_ssp(path) == []
+    for source in (path, path / "SystemStructure.ssd"):
+        system = load_ssp(source)
+        assert system.components["controller"].parameters == {"use_fuzzy": False}
+        assert system.components["plant"].parameters == {"m_h": 50.0, "x_h": 0.0, "y_h": 0.0}
+        assert system.metadata["parameter_set"] == "inline_dsc+paper_driver_900N+light"
+    # picking a set re-applies it as bound, after everything else
+    assert load_ssp(path, "paper_driver_900N").components["plant"].parameters["m_h"] == 900 / 9.8
+    assert load_ssp(path, "inline_dsc").metadata["parameter_set"] == "inline_dsc"
+
+
 def test_cli_run_with_a_parameter_set(archive, tmp_path, capsys) -> None:
     out = tmp_path / "run.csv"
     code = cli_main(["run", str(archive), "--parameter-set", "empty_platform", "--stop-time", "0.02", "-q",
@@ -254,7 +281,7 @@ def test_unconnected_input_without_start_value_is_an_error(variant) -> None:
     fmu = path / "resources" / "Platform4DOF.fmu"
     original = fmu.read_bytes()
     fmu.unlink()
-    with zipfile.ZipFile(__import__("io").BytesIO(original)) as src, zipfile.ZipFile(fmu, "w") as dst:
+    with zipfile.ZipFile(io.BytesIO(original)) as src, zipfile.ZipFile(fmu, "w") as dst:
         for info in src.infolist():
             data = src.read(info)
             if info.filename == "modelDescription.xml":
@@ -344,8 +371,12 @@ def test_extracted_folder_lives_with_the_system(archive) -> None:
     package = system.metadata["ssp_package"]
     root = package.root
     assert package.owned and root.is_dir() and system.components["plant"].fmu.is_relative_to(root)
-    import copy
     assert copy.deepcopy(system).metadata["ssp_package"] is package
+    clone = pickle.loads(pickle.dumps(system))
+    assert clone.metadata["ssp_package"].root == root and not clone.metadata["ssp_package"].owned
+    del clone
+    gc.collect()
+    assert root.is_dir()  # an unpickled copy never removes the folder
     result = simulate(system, stop_time=0.002, step=1e-3, record=("plant.l1",))
     assert result.metadata["ssp_package"] is package
     del system, package, result
@@ -364,7 +395,7 @@ def test_extracted_folder_is_removed_at_exit(archive) -> None:
 
 def test_unpacked_folder_is_used_in_place(unpacked) -> None:
     system = load_ssp(unpacked)
-    assert system.components["plant"].fmu == unpacked / "resources" / "Platform4DOF.fmu"
+    assert system.components["plant"].fmu == (unpacked / "resources" / "Platform4DOF.fmu").resolve()
     system.metadata["ssp_package"].cleanup()
     assert unpacked.is_dir()
 
