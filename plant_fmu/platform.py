@@ -16,6 +16,8 @@ from .kinematics import forward_kinematics, forward_rates
 from .parameters import PlatformParameters
 
 TWO_PI = 2.0 * math.pi
+STOP_RAMP = 1e-3
+"""Penetration over which the end-stop damping fades in [m]."""
 
 
 @dataclass(frozen=True)
@@ -99,16 +101,22 @@ class PlatformSimulator:
         return w
 
     def end_stop_forces(self, y: list) -> tuple[float, float, float]:
-        """Unilateral spring-damper forces of the stroke end stops on the three legs [N]."""
+        """Unilateral spring-damper forces of the stroke end stops on the three legs [N].
+
+        The damping fades in over the first STOP_RAMP of penetration, so that the force is continuous when
+        contact begins (a jump there would make the error control collapse the step size); it never pulls.
+        """
         p = self.params
         out = [0.0, 0.0, 0.0]
         for i in range(3):
             length = y[i]
             rate = y[4 + i]
             if length < p.l_min:
-                out[i] = max(0.0, p.k_stop * (p.l_min - length) - p.c_stop * rate)
+                depth = p.l_min - length
+                out[i] = max(0.0, p.k_stop * depth - p.c_stop * rate * min(1.0, depth / STOP_RAMP))
             elif length > p.l_max:
-                out[i] = min(0.0, -p.k_stop * (length - p.l_max) - p.c_stop * rate)
+                depth = length - p.l_max
+                out[i] = min(0.0, -p.k_stop * depth - p.c_stop * rate * min(1.0, depth / STOP_RAMP))
         return out[0], out[1], out[2]
 
     def derivative(self, t: float, y: list) -> list:
