@@ -547,6 +547,15 @@ class CoSimulation:
             link.target_index = link.target._in_names[link.target_kind].index(link.target_name)
         self._column_slots = [(self._ports_out[i][k].view, self.instances[i]._out_names[k].index(v))
                               for i, k, v in self.record_columns]
+        # recording: one numpy take/put per output port instead of one Python assignment per column
+        by_port: dict[int, tuple[np.ndarray, list[int], list[int]]] = {}
+        for column, (view, index) in enumerate(self._column_slots, start=1):
+            entry = by_port.setdefault(id(view), (view, [], []))
+            entry[1].append(index)
+            entry[2].append(column)
+        self._record_plan = [(view, np.array(src, dtype=np.intp), np.array(dst, dtype=np.intp))
+                             for view, src, dst in by_port.values()]
+        self._plans: dict[tuple, list[tuple]] = {}
         self._links_into = {name: [link for link in self.links if link.target.name == name]
                             for name in self.instances}
         position = {name: i for i, name in enumerate(self.order)}
@@ -571,15 +580,35 @@ class CoSimulation:
                 inst.check(status, f"fmi2Get{kind}", t)
         inst.io_time += time.perf_counter() - started
 
-    def _gather_inputs(self, name: str, links: list[_Link] | None = None) -> None:
-        ports = self._ports_in[name]
+    def _gather_plan(self, links: list[_Link]) -> list[tuple]:
+        """Vectorized copies for ``links``: one numpy take/put per (source port, target port) pair."""
         transform = self.options.coupling != "fmpy-ssp"  # fmpy's runner ignores LinearTransformation
-        for link in self._links_into[name] if links is None else links:
-            source_view = self._ports_out[link.source.name][link.source_kind].view
-            v = source_view[link.source_index]
-            if transform and (link.factor != 1.0 or link.offset != 0.0):
-                v = link.factor * v + link.offset
-            ports[link.target_kind].view[link.target_index] = v
+        groups: dict[tuple, list[_Link]] = {}
+        for link in links:
+            groups.setdefault((link.source.name, link.source_kind, link.target.name, link.target_kind), []
+                              ).append(link)
+        plan = []
+        for (source, source_kind, target, target_kind), group in groups.items():
+            src = np.array([k.source_index for k in group], dtype=np.intp)
+            dst = np.array([k.target_index for k in group], dtype=np.intp)
+            factor = np.array([k.factor for k in group])
+            offset = np.array([k.offset for k in group])
+            linear = transform and bool(np.any(factor != 1.0) or np.any(offset != 0.0))
+            plan.append((self._ports_out[source][source_kind].view, src,
+                         self._ports_in[target][target_kind].view, dst,
+                         factor if linear else None, offset))
+        return plan
+
+    def _gather_inputs(self, name: str, links: list[_Link] | None = None) -> None:
+        key = (name, None if links is None else id(links))
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._gather_plan(self._links_into[name] if links is None else links)
+        for source_view, src, target_view, dst, factor, offset in plan:
+            if factor is None:
+                target_view[dst] = source_view[src]
+            else:
+                target_view[dst] = source_view[src] * factor + offset
 
     def _set_inputs(self, name: str, t: float) -> None:
         inst = self.instances[name]
@@ -665,7 +694,7 @@ class CoSimulation:
         error: MasterError | None = None
         t = o.start_time
         order = self.order
-        slots = self._column_slots
+        record_plan = self._record_plan
         multiples = {name: self.system.components[name].step_multiple for name in order}
         bar = None
         step_index = 0
@@ -699,8 +728,8 @@ class CoSimulation:
                         and o.coupling != "fmpy-ssp":
                     row = rows[count]
                     row[0] = t
-                    for j, (view, index) in enumerate(slots, start=1):
-                        row[j] = view[index]
+                    for view, src, dst in record_plan:
+                        row[dst] = view[src]
                     count += 1
                 if step_index == n_steps:
                     break
@@ -738,8 +767,8 @@ class CoSimulation:
                         # fmpy's runner: the row holds the outputs after the step, stamped with its start
                         row = rows[count]
                         row[0] = t - o.step
-                        for j, (view, index) in enumerate(slots, start=1):
-                            row[j] = view[index]
+                        for view, src, dst in record_plan:
+                            row[dst] = view[src]
                         count += 1
                 if o.real_time:
                     target = wall_start + (t - o.start_time) / o.speed

@@ -74,6 +74,10 @@ class FdscSlave(Fmi2Slave):
         self._values: list[Any] = []
         self._spec: list[tuple[str, str, str, str, str | None]] = []  # name, kind, causality, variability, unit
         self._by_name: dict[str, int] = {}
+        self._kinds: list[str] = []  # kind of every value reference (fast type checks)
+        self._real_inputs: set[int] = set()  # value references settable in step mode without checks
+        self._checked_get: list[int] = []  # the last value-reference list get_real found all Real
+        self._checked_set: list[int] = []  # the last value-reference list set_real found all inputs
         self._invalid: dict[int, str] = {}  # value reference -> reason, for refused input values
         self._mode = INSTANTIATED
         self._failure = ""
@@ -97,6 +101,9 @@ class FdscSlave(Fmi2Slave):
         vr = len(self._values)
         self._values.append(start)
         self._spec.append((name, kind, causality, variability, unit))
+        self._kinds.append(kind)
+        if kind == "Real" and causality == "input":
+            self._real_inputs.add(vr)
         self._by_name[name] = vr
         variable = cls(name, causality=Fmi2Causality[causality], variability=Fmi2Variability[variability],
                        description=description or None, initial=initial,
@@ -117,9 +124,11 @@ class FdscSlave(Fmi2Slave):
     def publish(self, vrs: list[int], values: Any) -> None:
         """Write computed outputs, all or none: raises ValueError naming the first non-finite one."""
         values = tuple(values)
-        for vr, v in zip(vrs, values):
-            if not math.isfinite(v):
-                raise ValueError(f"output {self._spec[vr][0]} would be {v!r}; the outputs keep their last values")
+        if not math.isfinite(sum(values)):  # one check for the common case; the sum can also overflow
+            for vr, v in zip(vrs, values):
+                if not math.isfinite(v):
+                    raise ValueError(f"output {self._spec[vr][0]} would be {v!r}; the outputs keep their last "
+                                     "values")
         store = self._values
         for vr, v in zip(vrs, values):
             store[vr] = v
@@ -245,6 +254,18 @@ class FdscSlave(Fmi2Slave):
         return out
 
     def get_real(self, vrs: list[int]) -> list[float]:
+        self._refresh()
+        values = self._values
+        if vrs == self._checked_get:  # fast path: a master asks for the same Real outputs at every step
+            return [values[vr] for vr in vrs]
+        kinds = self._kinds
+        try:
+            out = [values[vr] for vr in vrs if kinds[vr] == "Real"]
+        except (IndexError, TypeError):
+            out = []
+        if len(out) == len(vrs):
+            self._checked_get = list(vrs)
+            return out
         return self._get(vrs, "Real", float)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
@@ -292,6 +313,15 @@ class FdscSlave(Fmi2Slave):
         return True
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        if self._mode == STEPPING and not self._invalid and math.isfinite(sum(values)):
+            # fast path: the same inputs as last time (checked then), all values finite
+            if vrs == self._checked_set or all(vr in self._real_inputs for vr in vrs):
+                self._checked_set = list(vrs)
+                store = self._values
+                for vr, v in zip(vrs, values):
+                    store[vr] = v
+                self._inputs_changed = True
+                return
         self._set(vrs, values, "Real")
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
