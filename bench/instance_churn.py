@@ -1,0 +1,71 @@
+"""Instance churn: RSS growth over 1000 instantiate/free cycles of each FMU, against 1000 fmi2Reset cycles.
+
+pythonfmu re-executes the slave script and adds a sys.path entry at every instantiation; sweeps therefore
+reuse instances with fmi2Reset (cosim.master.CoSimulation(reuse=True)). Run: python bench/instance_churn.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+
+import psutil
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from cosim.build import FMU_DIR
+
+FMUS = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
+
+
+def _cycle(slave: FMU2Slave) -> None:
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.doStep(0.0, 1e-3)
+    slave.terminate()
+
+
+def main(argv: list[str] | None = None) -> list[str]:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--cycles", type=int, default=1000)
+    args = parser.parse_args(argv)
+    process = psutil.Process()
+    lines = []
+    for name in FMUS:
+        path = FMU_DIR / f"{name}.fmu"
+        md = read_model_description(str(path))
+        unzip = extract(str(path))
+        try:
+            # warm up once so that imports and caches are not counted
+            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName="warm")
+            slave.instantiate()
+            _cycle(slave)
+            before = process.memory_info().rss
+            for _ in range(args.cycles):
+                slave.reset()
+                _cycle(slave)
+            reset_growth = process.memory_info().rss - before
+            slave.freeInstance()
+            before = process.memory_info().rss
+            for i in range(args.cycles):
+                s = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName=f"churn{i}")
+                s.instantiate()
+                _cycle(s)
+                s.freeInstance()
+            churn_growth = process.memory_info().rss - before
+        finally:
+            shutil.rmtree(unzip, ignore_errors=True)
+        lines.append(f"churn.{name}.instantiate_free: {churn_growth / 2**20:.2f} MB over {args.cycles} cycles "
+                     f"({churn_growth / args.cycles / 1024:.1f} kB/cycle)")
+        lines.append(f"churn.{name}.reset: {reset_growth / 2**20:.2f} MB over {args.cycles} cycles "
+                     f"({reset_growth / args.cycles / 1024:.1f} kB/cycle; target for sweeps: ~0, "
+                     f"{'met' if reset_growth / args.cycles < 2048 else 'missed'})")
+    return lines
+
+
+if __name__ == "__main__":
+    for line in main():
+        print(line)

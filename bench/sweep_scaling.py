@@ -1,0 +1,129 @@
+"""Sweep scaling: 16 runs of the paper scenario (10 s, 1 ms, varying plant.m_h) serial against 2 Dask workers.
+
+Targets (the issue):
+* speed-up of the sweep on a running LocalCluster of 2 single-threaded worker processes over the same sweep
+  run serially in this process: >= 1.7 on 2 cores;
+* the distributed results equal the serial ones (same metrics, bit for bit);
+* every worker loads the FMUs once (CoSimulation constructions per worker <= 1).
+
+The machine is shared: before measuring, the script waits (up to --idle-wait seconds) until the CPUs are
+idle, and it reports the CPU share the runs got (CPU time of the simulating threads / wall time).  A 2-worker
+CPU share well below 2 means another process held a core, and the speed-up then measures that contention,
+not the sweep.  The cluster start (spawning 2 worker processes) is timed separately and reported with the
+end-to-end speed-up for information: it is paid once per cluster, not per sweep.
+
+Run: ``.venv/bin/python bench/sweep_scaling.py [--quick]`` (--quick: 8 runs of 5 s).
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from _common import emit, ensure_fmus, finish, line, parse_args
+
+TARGET = ">= 1.7"
+
+
+def _cpu_counters() -> tuple[float, float]:
+    """(busy, total) jiffies of all CPUs from /proc/stat (Linux)."""
+    with open("/proc/stat") as handle:
+        fields = [float(v) for v in handle.readline().split()[1:]]
+    idle = fields[3] + (fields[4] if len(fields) > 4 else 0.0)
+    return sum(fields) - idle, sum(fields)
+
+
+def busy_cores(seconds: float = 1.0) -> float:
+    """How many cores other processes kept busy over the last ``seconds`` (nan where /proc/stat is missing)."""
+    try:
+        b0, t0 = _cpu_counters()
+        time.sleep(seconds)
+        b1, t1 = _cpu_counters()
+    except OSError:
+        return float("nan")
+    from cosim.sweep import default_workers
+    return (b1 - b0) / (t1 - t0) * default_workers() if t1 > t0 else 0.0
+
+
+def wait_for_idle(limit: float, threshold: float = 0.2) -> tuple[float, float]:
+    """Wait up to ``limit`` s until fewer than ``threshold`` cores are busy; returns (busy cores, waited s)."""
+    started = time.perf_counter()
+    busy = busy_cores()
+    while busy > threshold and time.perf_counter() - started < limit:
+        busy = busy_cores(2.0)
+    return busy, time.perf_counter() - started
+
+
+def main(argv: Sequence[str] | None = None) -> list[str]:
+    args = parse_args(argv, __doc__.splitlines()[0], extra=lambda p: p.add_argument(
+        "--idle-wait", type=float, default=300.0, help="wait at most this long for idle CPUs [s] (default 300)"))
+    fmu_dir = ensure_fmus()
+    from dask.distributed import Client
+
+    from cosim import sweep as sw
+    n_runs, stop = (8, 5.0) if args.quick else (16, 10.0)
+    masses = [i * (1500.0 / 9.8) / (n_runs - 1) for i in range(n_runs)]
+    runs = sw.Sweep.grid({"plant.m_h": masses})
+    lines: list[str] = []
+    emit(lines, line("sweep.cores available", sw.default_workers(), "", None))
+    busy, waited = wait_for_idle(args.idle_wait)
+    emit(lines, line(f"sweep.cores busy with other processes before the runs (waited {waited:.0f} s)", busy, ""))
+    with tempfile.TemporaryDirectory(prefix="fdsc_sweep_bench_") as tmp:
+        folder = Path(tmp)
+        started = time.perf_counter()
+        serial = sw.run_sweep(runs, fmu_dir=fmu_dir, stop_time=stop, step=1e-3, output=folder / "serial.csv",
+                              serial=True, progress=False)
+        serial_wall = time.perf_counter() - started
+
+        started = time.perf_counter()
+        cluster = sw.local_cluster(2)  # what run_sweep(workers=2) starts
+        client = Client(cluster)
+        cluster_start = time.perf_counter() - started
+        try:
+            client.run(sw.reset_worker_state)
+            started = time.perf_counter()
+            parallel = sw.run_sweep(runs, fmu_dir=fmu_dir, stop_time=stop, step=1e-3,
+                                    output=folder / "distributed.csv", scheduler=cluster.scheduler_address,
+                                    progress=False)
+            parallel_wall = time.perf_counter() - started
+            states = client.run(sw.worker_state)
+        finally:
+            client.close()
+            cluster.close()
+
+    failed = [r for r in serial + parallel if r["status"] != "ok"]
+    if failed:
+        emit(lines, f"sweep: {len(failed)} runs failed, first: {failed[0]['error']}")
+    label = f"{n_runs} x {stop:g} s runs"
+    serial_cpu = sum(r["cpu_time_s"] for r in serial)
+    parallel_cpu = sum(r["cpu_time_s"] for r in parallel)
+    emit(lines, line(f"sweep.serial wall time ({label})", serial_wall, "s"))
+    emit(lines, line("sweep.serial per-run mean", statistics.mean(r["wall_time_s"] for r in serial), "s"))
+    emit(lines, line("sweep.serial CPU share (CPU time / wall time)", serial_cpu / serial_wall, "cores"))
+    emit(lines, line(f"sweep.2_workers wall time ({label}, cluster running)", parallel_wall, "s"))
+    emit(lines, line("sweep.2_workers per-run mean (on the workers)",
+                     statistics.mean(r["wall_time_s"] for r in parallel), "s"))
+    emit(lines, line("sweep.2_workers CPU share (CPU time of both workers / wall time)", parallel_cpu
+                     / parallel_wall, "cores"))
+    speedup = serial_wall / parallel_wall
+    emit(lines, line("sweep.speedup_2_workers", speedup, "x", TARGET))
+    if parallel_cpu / parallel_wall < 1.7:
+        emit(lines, "sweep: the 2 workers got less than 1.7 cores between them (other processes were busy): "
+             "the speed-up is bounded by that share")
+    emit(lines, line("sweep.cluster start (2 worker processes)", cluster_start, "s"))
+    emit(lines, line("sweep.speedup_2_workers including the cluster start", serial_wall / (parallel_wall
+                                                                                          + cluster_start), "x"))
+    worst = max((abs(a[m] - b[m]) for a, b in zip(serial, parallel) for m in sw.METRIC_COLUMNS
+                 if a[m] is not None and b[m] is not None), default=float("nan"))
+    emit(lines, line("sweep.max |serial - distributed| over all metrics", worst, "", "<= 0"))
+    emit(lines, line("sweep.FMU loads per worker (max)", max(s["constructions"] for s in states.values()), "",
+                     "<= 1"))
+    emit(lines, line("sweep.runs per worker", " / ".join(str(s["runs"]) for s in states.values()), ""))
+    return finish(lines, args)
+
+
+if __name__ == "__main__":
+    main()
