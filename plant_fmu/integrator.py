@@ -45,6 +45,9 @@ DORMAND_PRINCE_54 = Tableau(
     e=(71.0 / 57600.0, 0.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253.0 / 339200.0, 22.0 / 525.0, -1.0 / 40.0),
 )
 
+_B1, _B2, _B3 = BOGACKI_SHAMPINE_32.b[:3]
+_E1, _E2, _E3, _E4 = BOGACKI_SHAMPINE_32.e
+
 TABLEAUS = {0: BOGACKI_SHAMPINE_32, 1: DORMAND_PRINCE_54}
 """Integrator choice by the FMU's Integer parameter ``integrator``."""
 
@@ -73,6 +76,7 @@ def integrate(f: Derivative, t0: float, y0: Sequence[float], k0: Sequence[float]
     a_rows = tableau.a
     c = tableau.c
     e = tableau.e
+    bs32 = tableau is BOGACKI_SHAMPINE_32
     stages = len(c)
     exponent = -1.0 / tableau.order  # the error estimate is of order p-1 -> local error ~ h^p
     n = len(y0)
@@ -92,19 +96,34 @@ def integrate(f: Derivative, t0: float, y0: Sequence[float], k0: Sequence[float]
         last = h >= remaining * (1.0 - 1e-12)
         if last:
             h = remaining
-        k = [k_first]
-        for i in range(1, stages):
-            row = a_rows[i]
-            yi = [y[j] + h * sum(row[s] * k[s][j] for s in range(i) if row[s] != 0.0) for j in range(n)]
-            t_stage = t1 if (last and c[i] == 1.0) else t + c[i] * h
-            k.append(f(t_stage, yi))
-        y_new = yi  # FSAL: the last stage state is the propagated solution
-        err_sq = 0.0
-        for j in range(n):
-            err_j = h * sum(e[s] * k[s][j] for s in range(stages) if e[s] != 0.0)
-            scale = atol + rtol * max(abs(y[j]), abs(y_new[j]))
-            ratio = err_j / scale
-            err_sq += ratio * ratio
+        if bs32:
+            # unrolled Bogacki-Shampine 3(2): the same arithmetic as the generic loop, in the same order
+            k1 = k_first
+            y2 = [yj + h * (0.5 * a) for yj, a in zip(y, k1)]
+            k2 = f(t + 0.5 * h, y2)
+            y3 = [yj + h * (0.75 * b) for yj, b in zip(y, k2)]
+            k3 = f(t + 0.75 * h, y3)
+            y_new = [yj + h * (_B1 * a + _B2 * b + _B3 * cc) for yj, a, b, cc in zip(y, k1, k2, k3)]
+            k4 = f(t1 if last else t + h, y_new)
+            k = (k1, k2, k3, k4)
+            err_sq = 0.0
+            for yj, yn, a, b, cc, d in zip(y, y_new, k1, k2, k3, k4):
+                ratio = h * (_E1 * a + _E2 * b + _E3 * cc + _E4 * d) / (atol + rtol * max(abs(yj), abs(yn)))
+                err_sq += ratio * ratio
+        else:
+            k = [k_first]
+            for i in range(1, stages):
+                row = a_rows[i]
+                yi = [y[j] + h * sum(row[s] * k[s][j] for s in range(i) if row[s] != 0.0) for j in range(n)]
+                t_stage = t1 if (last and c[i] == 1.0) else t + c[i] * h
+                k.append(f(t_stage, yi))
+            y_new = yi  # FSAL: the last stage state is the propagated solution
+            err_sq = 0.0
+            for j in range(n):
+                err_j = h * sum(e[s] * k[s][j] for s in range(stages) if e[s] != 0.0)
+                scale = atol + rtol * max(abs(y[j]), abs(y_new[j]))
+                ratio = err_j / scale
+                err_sq += ratio * ratio
         err = math.sqrt(err_sq / n)
         if not math.isfinite(err):
             raise IntegrationError(f"the state stopped being finite at t = {t!r} s")
