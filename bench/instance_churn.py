@@ -7,6 +7,7 @@ reuse instances with fmi2Reset (cosim.master.CoSimulation(reuse=True)). Run: pyt
 from __future__ import annotations
 
 import argparse
+import gc
 import shutil
 
 import psutil
@@ -42,10 +43,17 @@ def main(argv: list[str] | None = None) -> list[str]:
                               instanceName="warm")
             slave.instantiate()
             _cycle(slave)
-            before = process.memory_info().rss
-            for _ in range(args.cycles):
+            for _ in range(args.cycles):  # the first round fills the allocator's pools
                 slave.reset()
                 _cycle(slave)
+            gc.collect()
+            before = process.memory_info().rss
+            for i in range(args.cycles):
+                slave.reset()
+                _cycle(slave)
+                if i % 10 == 9:
+                    gc.collect()  # what CoSimulation(reuse=True) does after every run
+            gc.collect()
             reset_growth = process.memory_info().rss - before
             slave.freeInstance()
             before = process.memory_info().rss
@@ -61,8 +69,8 @@ def main(argv: list[str] | None = None) -> list[str]:
         lines.append(f"churn.{name}.instantiate_free: {churn_growth / 2**20:.2f} MB over {args.cycles} cycles "
                      f"({churn_growth / args.cycles / 1024:.1f} kB/cycle)")
         lines.append(f"churn.{name}.reset: {reset_growth / 2**20:.2f} MB over {args.cycles} cycles "
-                     f"({reset_growth / args.cycles / 1024:.1f} kB/cycle; target for sweeps: ~0, "
-                     f"{'met' if reset_growth / args.cycles < 2048 else 'missed'})")
+                     f"({reset_growth / args.cycles / 1024:.2f} kB/cycle, second round, with the master's gc.collect "
+                     f"after each run; target: flat, {'met' if reset_growth / args.cycles < 256 else 'missed'})")
     return lines
 
 

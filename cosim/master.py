@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import fnmatch
+import gc
 import json
 import logging
 import math
@@ -896,13 +897,18 @@ class CoSimulation:
         return step_index, count
 
     def _terminate_all(self) -> None:
-        """Terminate every instance but keep it loaded for an fmi2Reset (reuse across runs)."""
+        """Terminate every instance but keep it loaded for an fmi2Reset (reuse across runs).
+
+        fmi2Reset makes pythonfmu build a new slave object; the old one is freed only by the cyclic garbage
+        collector, so collect now: a long sweep then keeps a flat RSS (bench/instance_churn.py).
+        """
         for inst in self.instances.values():
             if inst.instantiated:
                 try:
                     inst.slave.terminate()
                 except Exception:  # noqa: BLE001 - the next fmi2Reset reports a broken instance
                     pass
+        gc.collect()
 
     def close(self) -> None:
         """Free every instance and remove its extracted files."""
