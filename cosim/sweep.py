@@ -135,7 +135,8 @@ class Sweep:
         names, values = [], []
         for name, axis in all_axes.items():
             _check_name(name, "grid")
-            points = [axis] if isinstance(axis, (str, bytes)) or not isinstance(axis, Iterable) else list(axis)
+            scalar = isinstance(axis, (str, bytes)) or not isinstance(axis, Iterable)
+            points = [axis] if scalar else list(axis)
             if not points:
                 raise SweepError(f"grid axis {name!r} has no values")
             names.append(name)
@@ -242,7 +243,8 @@ class Sweep:
     def __mul__(self, other: Sweep) -> Sweep:
         """Every run of ``self`` combined with every run of ``other`` (``other``'s values win on a clash)."""
         runs, origins = [], []
-        for (a, oa), (b, ob) in itertools.product(zip(self.runs, self.origins), zip(other.runs, other.origins)):
+        pairs = itertools.product(zip(self.runs, self.origins), zip(other.runs, other.origins))
+        for (a, oa), (b, ob) in pairs:
             runs.append({**a, **b})
             origins.append(f"{oa} x {ob}")
         return Sweep(runs, origins)
@@ -543,7 +545,8 @@ def _parse_cell(column: str, text: str) -> Any:
 def table_columns(parameter_names: Iterable[str], with_weight: bool = True) -> list[str]:
     """Column order of a sweep table with these parameters."""
     names = list(dict.fromkeys(parameter_names))
-    return [*HEAD_COLUMNS, *names, *(["driver_weight_N"] if with_weight else []), *METRIC_COLUMNS, *TAIL_COLUMNS]
+    weight = ["driver_weight_N"] if with_weight else []
+    return [*HEAD_COLUMNS, *names, *weight, *METRIC_COLUMNS, *TAIL_COLUMNS]
 
 
 def read_table(path: Path | str) -> list[dict[str, Any]]:
@@ -605,8 +608,8 @@ def _write_parquet(path: Path, columns: list[str], rows: list[Mapping[str, str]]
     for column in columns:
         values = [_parse_cell(column, row.get(column, "")) for row in rows]
         present = [v for v in values if v is not None]
-        if column in NUMERIC_COLUMNS or (present and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                                         for v in present)):
+        numbers = present and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present)
+        if column in NUMERIC_COLUMNS or numbers:
             data[column] = [None if v is None else float(v) for v in values]
         elif present and all(isinstance(v, bool) for v in present):
             data[column] = values
@@ -646,7 +649,8 @@ def run_sweep(runs: Sweep | Iterable[Mapping[str, Any]], ssp: Path | str | None 
     if not len(sweep):
         raise SweepError("the sweep has no runs")
     if scheduler is not None and (serial or workers is not None):
-        raise SweepError("--scheduler uses the cluster's workers: it does not combine with --serial or --workers")
+        raise SweepError("--scheduler uses the cluster's workers: it does not combine with --serial or "
+                         "--workers")
     if serial and workers is not None:
         raise SweepError("--workers sizes the local cluster; --serial runs in this process: give one of them")
     if workers is not None and (not isinstance(workers, int) or workers < 1):
@@ -690,8 +694,8 @@ def run_sweep(runs: Sweep | Iterable[Mapping[str, Any]], ssp: Path | str | None 
         if theirs != ours:
             raise SweepError(f"{journal} already holds run {rid} ({origin}) computed with stop time "
                              f"{theirs[0]} s, step {theirs[1]} s, error window from {theirs[2]} s, system "
-                             f"{theirs[3]}; this sweep uses {ours[0]} s, {ours[1]} s, {ours[2]} s, {ours[3]}: "
-                             "choose another output or delete the file")
+                             f"{theirs[3]}; this sweep uses {ours[0]} s, {ours[1]} s, {ours[2]} s, "
+                             f"{ours[3]}: choose another output or delete the file")
     if header and (dirty or header != columns):
         _write_journal(journal, columns, existing.values())
     elif not header:
@@ -763,16 +767,27 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,  # samples the task thread's stack every 10 ms
+    "distributed.admin.tick.interval": "1s",  # event-loop latency probe, every 20 ms by default
+    "distributed.admin.system-monitor.interval": "2s",  # psutil CPU/memory/network samples, 500 ms
+    "distributed.worker.memory.monitor-interval": "1s",  # the nanny's RSS check of its worker, 100 ms
+}
+"""Dask settings of :func:`local_cluster`; a remote cluster's workers can take the same from their config or
+environment (``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` ...)."""
+
+
 def local_cluster(workers: int | None = None) -> Any:
     """The LocalCluster of a sweep: ``workers`` (default: one per core) single-threaded worker processes.
 
-    Processes, because the FMUs run Python under the GIL; the workers' statistical profiler is off (it samples
-    the simulating thread's stack every 10 ms and takes the GIL to do it); ':0' puts the scheduler's HTTP
-    endpoint (and dashboard, with bokeh) on a free port instead of 8787.
+    Processes, because the FMUs run Python under the GIL.  Each worker process's event loop thread competes
+    for that GIL with the simulating thread, so the periodic work the sweep does not need is turned off or
+    slowed down (:data:`QUIET_CLUSTER`: about 5% per run on 2 cores).  ':0' puts the scheduler's HTTP endpoint
+    (and dashboard, with bokeh) on a free port instead of 8787.
     """
     import dask
     from dask.distributed import LocalCluster
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    with dask.config.set(QUIET_CLUSTER):
         return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
                             dashboard_address=":0", silence_logs=logging.ERROR)
 
@@ -857,7 +872,8 @@ def _series(rows: Sequence[Mapping[str, Any]], x: str) -> dict[str, list[tuple[f
             continue
         others = {k: v for k, v in row.items() if "." in k and k not in ignore and v is not None}
         groups.setdefault(_label(dict(sorted(others.items()))), []).append(row)
-    return {label: sorted((float(r[x]), float(r["e_l_max"])) for r in group) for label, group in groups.items()}
+    return {label: sorted((float(r[x]), float(r["e_l_max"])) for r in group)
+            for label, group in groups.items()}
 
 
 def plot_sweep(rows: Sequence[Mapping[str, Any]], path: Path | str, x: str | None = None) -> Path:
@@ -940,16 +956,17 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "sweep", help="run a parameter sweep (grid or run list) serially or on Dask distributed",
         description="Run many parameter sets of the SSP (default build/FuzzyDSCPlatform.ssp, else the paper "
-                    "loop of build/fmus) and collect one row per run (parameters, max/RMS errors, peak forces, "
-                    "wall time) in a CSV. Re-running into the same file skips the runs it already holds.")
+                    "loop of build/fmus) and collect one row per run (parameters, max/RMS errors, peak "
+                    "forces, wall time) in a CSV. Re-running into the same file skips the runs it already "
+                    "holds.")
     p.add_argument("--grid", action="append", type=_parse_axis, metavar="INSTANCE.VAR=V1,V2,...",
                    help="a grid axis (repeatable; the runs are the product of the axes)")
-    p.add_argument("--runs", metavar="FILE", help="run list: CSV with instance.variable columns (or YAML, with "
-                   "PyYAML installed); crossed with --grid axes if both are given")
+    p.add_argument("--runs", metavar="FILE", help="run list: CSV with instance.variable columns (or YAML, "
+                   "with PyYAML installed); crossed with --grid axes if both are given")
     p.add_argument("--example", action="store_true",
                    help="the example sweep: driver weight 0-1500 N in steps of 300 x DSC/Fuzzy-DSC, plotted")
     p.add_argument("--ssp", help="SSP archive or folder (default: build/FuzzyDSCPlatform.ssp if it exists)")
-    p.add_argument("--parameter-set", help="parameter set (.ssv) of the SSP applied before the sweep's values")
+    p.add_argument("--parameter-set", help="parameter set (.ssv) of the SSP, applied before the sweep")
     p.add_argument("--fmu-dir", help="sweep the paper loop of the FMUs in this folder instead of an SSP")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask cluster")
     p.add_argument("--workers", type=int, help="workers of the local cluster (default: one per core)")

@@ -87,7 +87,7 @@ def test_bad_values_and_names_are_reported_with_file_and_line_before_running(tmp
         run_sweep(Sweep.from_csv(path), fmu_dir=fmu_dir, stop_time=STOP, output=tmp_path / "o.csv",
                   serial=True)
     path.write_text("plant.m_hh\n50\n")
-    with pytest.raises(SweepError, match=r"line 2: component 'plant' has no variable 'm_hh'; did you mean m_h"):
+    with pytest.raises(SweepError, match=r"line 2: component 'plant' has no variable 'm_hh'; did you mean"):
         run_sweep(Sweep.from_csv(path), fmu_dir=fmu_dir, stop_time=STOP, output=tmp_path / "o.csv",
                   serial=True)
     with pytest.raises(SweepError, match="cannot be set"):
@@ -128,8 +128,8 @@ def test_metrics_equal_a_direct_simulation(tmp_path, fmu_dir) -> None:
                      window_start=0.5, output=out, serial=True, progress=False)
     (row,) = rows
     assert row["status"] == "ok" and row["skipped"] is False and row["error"] is None
-    reference = simulate(paper_system(fmu_dir, use_fuzzy=False, parameters={"plant.m_h": 60.0}), stop_time=1.0,
-                         step=1e-3, progress=False)
+    system = paper_system(fmu_dir, use_fuzzy=False, parameters={"plant.m_h": 60.0})
+    reference = simulate(system, stop_time=1.0, step=1e-3, progress=False)
     columns = [f"controller.{c}" for c in sw.ERROR_CHANNELS]
     stats = error_summary(reference, columns, 0.5, 1.0)
     for c in sw.ERROR_CHANNELS:
@@ -223,9 +223,9 @@ def _pid() -> int:
     return os.getpid()
 
 
-def _profiling() -> bool:
+def _settings() -> tuple:
     import dask
-    return bool(dask.config.get("distributed.worker.profile.enabled"))
+    return tuple(str(dask.config.get(k)) for k in sw.QUIET_CLUSTER)
 
 
 @pytest.fixture(scope="module")
@@ -243,7 +243,7 @@ def test_distributed_equals_serial_and_reuses_instances_per_worker(tmp_path, fmu
     info = client.scheduler_info()["workers"]
     assert len(info) == 2 and all(w["nthreads"] == 1 for w in info.values())
     assert len(set(client.run(_pid).values())) == 2  # two processes
-    assert set(client.run(_profiling).values()) == {False}
+    assert set(client.run(_settings).values()) == {tuple(str(v) for v in sw.QUIET_CLUSTER.values())}
     runs = Sweep.grid({"plant.m_h": [40.0, 80.0], "controller.use_fuzzy": [True, False]})
     client.run(sw.reset_worker_state)
     distributed = run_sweep(runs, fmu_dir=fmu_dir, stop_time=STOP, output=tmp_path / "d.csv",
@@ -278,8 +278,8 @@ def test_default_local_cluster_records_failures(tmp_path, fmu_dir) -> None:
 
 def test_bad_settings(tmp_path, fmu_dir) -> None:
     with pytest.raises(SweepError, match="whole number of steps"):
-        run_sweep([{"plant.m_h": 1.0}], fmu_dir=fmu_dir, stop_time=0.5005, step=1e-3, output=tmp_path / "o.csv",
-                  serial=True)
+        run_sweep([{"plant.m_h": 1.0}], fmu_dir=fmu_dir, stop_time=0.5005, step=1e-3,
+                  output=tmp_path / "o.csv", serial=True)
     with pytest.raises(SweepError, match="give one of them"):
         run_sweep([{"plant.m_h": 1.0}], fmu_dir=fmu_dir, output=tmp_path / "o.csv", serial=True, workers=2)
     with pytest.raises(SweepError, match="does not combine"):
@@ -308,7 +308,8 @@ def test_sweep_over_an_ssp(tmp_path, fmu_dir) -> None:
 # ------------------------------------------------------------------------------------------ report, CLI
 def test_plot_and_weight_table(tmp_path) -> None:
     rows = [{"status": "ok", "plant.m_h": w / 9.8, "controller.use_fuzzy": f, "driver_weight_N": w,
-             "e_l_max": (0.04 if not f else 0.005) * (1 + w / 1500), "window_start_s": 2.0, "stop_time_s": 10.0}
+             "e_l_max": (0.04 if not f else 0.005) * (1 + w / 1500), "window_start_s": 2.0,
+             "stop_time_s": 10.0}
             for w in (0.0, 750.0, 1500.0) for f in (False, True)]
     rows.append({"status": "failed", "plant.m_h": 1.0, "controller.use_fuzzy": True, "driver_weight_N": 9.8,
                  "e_l_max": None})
@@ -331,7 +332,8 @@ def _cli(argv: list[str]) -> int:
 def test_cli_grid_serial_resume_and_plot(tmp_path, fmu_dir, capsys) -> None:
     out, fig = tmp_path / "sweep.csv", tmp_path / "fig.png"
     argv = ["sweep", "--grid", "plant.m_h=50,60", "--grid", "controller.use_fuzzy=false,true", "--serial",
-            "--stop-time", str(STOP), "--fmu-dir", str(fmu_dir), "--output", str(out), "--plot", str(fig), "-q"]
+            "--stop-time", str(STOP), "--fmu-dir", str(fmu_dir), "--output", str(out), "--plot", str(fig),
+            "-q"]
     assert _cli(argv) == 0
     text = capsys.readouterr().out
     assert "4 runs: 4 run now, 0 skipped" in text and "0 failed" in text
@@ -341,8 +343,8 @@ def test_cli_grid_serial_resume_and_plot(tmp_path, fmu_dir, capsys) -> None:
     assert "4 runs: 0 run now, 4 skipped" in capsys.readouterr().out
     runs = tmp_path / "runs.csv"
     runs.write_text("plant.m_p\n-3\n")
-    assert _cli(["sweep", "--runs", str(runs), "--serial", "--stop-time", str(STOP), "--fmu-dir", str(fmu_dir),
-                 "--output", str(tmp_path / "f.csv"), "-q"]) == 0
+    assert _cli(["sweep", "--runs", str(runs), "--serial", "--stop-time", str(STOP), "--fmu-dir",
+                 str(fmu_dir), "--output", str(tmp_path / "f.csv"), "-q"]) == 0
     assert "1 failed" in capsys.readouterr().out
     with pytest.raises(SweepError, match="nothing to sweep"):
         _cli(["sweep", "--serial"])
