@@ -6,11 +6,11 @@ reuse instances with fmi2Reset (cosim.master.CoSimulation(reuse=True)). Run: pyt
 
 from __future__ import annotations
 
-import argparse
 import gc
 import shutil
 
 import psutil
+from _common import finish, parse_args
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
@@ -28,9 +28,10 @@ def _cycle(slave: FMU2Slave) -> None:
 
 
 def main(argv: list[str] | None = None) -> list[str]:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--cycles", type=int, default=1000)
-    args = parser.parse_args(argv)
+    args = parse_args(argv, __doc__.splitlines()[0],
+                      extra=lambda p: p.add_argument("--cycles", type=int, default=1000))
+    if args.quick:
+        args.cycles = 200
     process = psutil.Process()
     lines = []
     for name in FMUS:
@@ -71,7 +72,7 @@ def main(argv: list[str] | None = None) -> list[str]:
         lines.append(f"churn.{name}.reset: {reset_growth / 2**20:.2f} MB over {args.cycles} cycles "
                      f"({reset_growth / args.cycles / 1024:.2f} kB/cycle, second round, with the master's gc.collect "
                      f"after each run; target: flat, {'met' if reset_growth / args.cycles < 256 else 'missed'})")
-    return lines
+    return finish(lines, args)
 
 
 if __name__ == "__main__":

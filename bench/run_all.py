@@ -24,7 +24,9 @@ from pathlib import Path
 
 BENCH = Path(__file__).resolve().parent
 ROOT = BENCH.parent
-SCRIPTS = ("plant_step", "fmi_call_cost", "paper_reproduction", "cosim_speed", "scaling", "memory")
+SCRIPTS = ("plant_step", "fmi_call_cost", "paper_reproduction", "cosim_speed", "scaling", "memory",
+           "instance_churn", "sweep_scaling")
+"""bench/long_run.py (1 hour of simulated time, ~11 min) runs on its own."""
 RESULTS = BENCH / "RESULTS.md"
 
 
