@@ -129,12 +129,3 @@ class FuzzyDSCController(Fmi2Slave):
         if not all(math.isfinite(v) for v in x2d):
             self.core.set_state(before)
             raise ValueError(f"the DSC filter state would be {x2d!r}; the step is refused")
-
-    def model_state(self) -> dict:
-        return {} if self.core is None else self.core.get_state()
-
-    def restore_model_state(self, state: dict) -> None:
-        if state and self.core is None:
-            self.initialize_model()
-        if state:
-            self.core.set_state(state)

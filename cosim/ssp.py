@@ -898,20 +898,15 @@ def validate_ssp(path: Path | str) -> list[str]:
         problems += _prefix_problems(root, display)
         for inline in root.iterfind(".//ssd:ParameterValues/ssv:ParameterSet", NS):
             problems += _schema_problems(inline, "SystemStructureParameterValues.xsd", display)
-        for element in root.iterfind(".//ssd:Component", NS):
-            source = element.get("source")
-            if source is not None:
-                try:
-                    _inside(package, package.ssd_path.parent, source, _where(display, element), "component source")
-                except SspError as exc:
-                    problems.append(str(exc))
-        for binding in root.iterfind(".//ssd:ParameterBinding", NS):
-            source = binding.get("source")
-            if source is not None:
-                try:
-                    _inside(package, package.ssd_path.parent, source, _where(display, binding), "parameter source")
-                except SspError as exc:
-                    problems.append(str(exc))
+        for path, what in ((".//ssd:Component", "component source"),
+                           (".//ssd:ParameterBinding", "parameter source")):
+            for element in root.iterfind(path, NS):
+                source = element.get("source")
+                if source is not None:
+                    try:
+                        _inside(package, package.ssd_path.parent, source, _where(display, element), what)
+                    except SspError as exc:
+                        problems.append(str(exc))
         for connector in root.iterfind(".//ssd:Connector", NS):
             typed = [child for child in connector if isinstance(child.tag, str)
                      and child.tag.startswith(f"{{{NS['ssc']}}}")]

@@ -144,12 +144,19 @@ class FdscSlave(Fmi2Slave):
     def refresh_outputs(self) -> None:
         """Recompute outputs that depend directly on inputs (called lazily before outputs are read)."""
 
+    core: Any = None
+    """The model's FMI-free core; when it has get_state/set_state, the FMU state includes it."""
+
     def model_state(self) -> dict[str, Any]:
         """Internal state beyond the FMI variables, JSON-serialisable (floats round-trip exactly)."""
-        return {}
+        return {} if self.core is None else self.core.get_state()
 
     def restore_model_state(self, state: dict[str, Any]) -> None:
-        """Restore what :meth:`model_state` returned."""
+        """Restore what :meth:`model_state` returned (building the core first if needed)."""
+        if state and self.core is None:
+            self.initialize_model()
+        if state:
+            self.core.set_state(state)
 
     # ---------------------------------------------------------------- logging helpers
     def _error(self, message: str) -> None:

@@ -105,12 +105,3 @@ class Platform4DOF(Fmi2Slave):
         core.set_inputs(tuple(values[vr] for vr in self._input_vrs), values[self._by_name["F_dist"]])
         core.step(dt)
         self._publish()
-
-    def model_state(self) -> dict:
-        return {} if self.core is None else self.core.get_state()
-
-    def restore_model_state(self, state: dict) -> None:
-        if state and self.core is None:
-            self.initialize_model()
-        if state:
-            self.core.set_state(state)
