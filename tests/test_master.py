@@ -153,3 +153,20 @@ def test_checkpoint_and_resume_give_the_uninterrupted_result(fmu_dir, tmp_path, 
     # a checkpoint of another run is refused with the reason
     with pytest.raises(SystemDefinitionError, match="its step is 0.001"):
         simulate(paper_system(fmu_dir), stop_time=1.0, step=2e-3, coupling=coupling, resume=checkpoint)
+
+
+def test_cli_plot_validate_and_info(fmu_dir, tmp_path, capsys) -> None:
+    from cosim.cli import main
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    simulate(paper_system(fmu_dir), stop_time=0.2, output=a)
+    simulate(paper_system(fmu_dir, use_fuzzy=False), stop_time=0.2, output=b)
+    for kind in ("errors", "pose"):
+        assert main(["plot", str(a), "--compare", str(b), "--kind", kind, "-o", str(tmp_path / f"{kind}.png")]) == 0
+        assert (tmp_path / f"{kind}.png").stat().st_size > 10_000
+    assert main(["plot", str(a), "--columns", "plant.l1", "controller.F1", "-o", str(tmp_path / "c.png")]) == 0
+    assert main(["validate", str(fmu_dir / "Platform4DOF.fmu")]) == 0
+    assert "Platform4DOF.fmu: 0 problems" in capsys.readouterr().out
+    assert main(["info", str(fmu_dir / "FuzzyDSCController.fmu")]) == 0
+    assert "use_fuzzy" in capsys.readouterr().out
+    assert main(["plot", str(tmp_path / "missing.csv"), "-o", str(tmp_path / "x.png")]) == 1
+    assert "missing.csv does not exist" in capsys.readouterr().err
