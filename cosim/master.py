@@ -574,11 +574,17 @@ class CoSimulation:
     # ------------------------------------------------------------------ data transfer
     def _get_outputs(self, name: str, t: float) -> None:
         inst = self.instances[name]
+        self._transfer(inst, self._ports_out[name], inst.get_raw, "fmi2Get", t)
+
+    @staticmethod
+    def _transfer(inst: Instance, ports: dict[str, _Port], functions: dict[str, Any], call: str,
+                  t: float) -> None:
+        """One batched fmi2Get<Type> or fmi2Set<Type> per variable type, checked and timed."""
         started = time.perf_counter()
-        for kind, port in self._ports_out[name].items():
-            status = inst.get_raw[kind](inst.slave.component, port.vrs, port.n, port.values)
+        for kind, port in ports.items():
+            status = functions[kind](inst.slave.component, port.vrs, port.n, port.values)
             if status > 1 or inst.error_logged:
-                inst.check(status, f"fmi2Get{kind}", t)
+                inst.check(status, f"{call}{kind}", t)
         inst.io_time += time.perf_counter() - started
 
     def _gather_plan(self, links: list[_Link]) -> list[tuple]:
@@ -613,12 +619,7 @@ class CoSimulation:
 
     def _set_inputs(self, name: str, t: float) -> None:
         inst = self.instances[name]
-        started = time.perf_counter()
-        for kind, port in self._ports_in[name].items():
-            status = inst.set_raw[kind](inst.slave.component, port.vrs, port.n, port.values)
-            if status > 1 or inst.error_logged:
-                inst.check(status, f"fmi2Set{kind}", t)
-        inst.io_time += time.perf_counter() - started
+        self._transfer(inst, self._ports_in[name], inst.set_raw, "fmi2Set", t)
 
     def _propagate(self, t: float, step_index: int = 0) -> None:
         """Make all inputs consistent at t, in dependency order (Gauss-Seidel).

@@ -443,6 +443,16 @@ def _float(element: Any, name: str, display: str, default: float | None = None) 
     return value
 
 
+def _load_ssv(package, path: Path):
+    """Parse, schema-check and read one external SSV file of the package."""
+    file_display = package.display(path)
+    root = _parse_xml(path, file_display)
+    problems = _schema_problems(root, "SystemStructureParameterValues.xsd", file_display)
+    if problems:
+        raise SspError(problems[0])
+    return _read_parameter_set(root, file_display, path.relative_to(package.root).as_posix())
+
+
 def _read_parameter_set(element: Any, display: str, file: str | None) -> ParameterSet:
     if element.tag != f"{{{NS['ssv']}}}ParameterSet":
         uri = element.tag[1:].split("}", 1)[0] if element.tag.startswith("{") else "(none)"
@@ -498,13 +508,8 @@ def _read_bindings(package: SspPackage, element: Any, owner: str | None, display
         if source is not None and inline:
             raise SspError(f"{where}: a binding with a source must have empty ssd:ParameterValues")
         if source is not None:
-            path = _inside(package, package.ssd_path.parent, source, where, "parameter source")
-            file_display = package.display(path)
-            root = _parse_xml(path, file_display)
-            problems = _schema_problems(root, "SystemStructureParameterValues.xsd", file_display)
-            if problems:
-                raise SspError(problems[0])
-            pset = _read_parameter_set(root, file_display, path.relative_to(package.root).as_posix())
+            pset = _load_ssv(package, _inside(package, package.ssd_path.parent, source, where,
+                                              "parameter source"))
         elif len(inline) == 1:
             problems = _schema_problems(inline[0], "SystemStructureParameterValues.xsd", display)
             if problems:
@@ -617,12 +622,7 @@ def list_parameter_sets(package: SspPackage, ssd: Ssd) -> dict[str, list[Paramet
     for path in sorted(package.root.rglob("*.ssv")):
         if path.is_symlink() or not path.resolve().is_relative_to(package.root.resolve()):
             continue
-        file_display = package.display(path)
-        root = _parse_xml(path, file_display)
-        problems = _schema_problems(root, "SystemStructureParameterValues.xsd", file_display)
-        if problems:
-            raise SspError(problems[0])
-        pset = _read_parameter_set(root, file_display, path.relative_to(package.root).as_posix())
+        pset = _load_ssv(package, path)
         add(path.stem, pset)
         add(pset.name, pset)
     for binding in _all_bindings(ssd):
