@@ -697,7 +697,7 @@ class CoSimulation:
         t = o.start_time
         order = self.order
         record_plan = self._record_plan
-        multiples = {name: self.system.components[name].step_multiple for name in order}
+        multiples = self._multiples
         bar = None
         step_index = 0
         checkpoint_steps = 0 if o.checkpoint_every is None else max(1, round(o.checkpoint_every / o.step))

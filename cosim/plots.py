@@ -41,30 +41,28 @@ def plot_pose(results: list[SimulationResult], path: Path | str) -> Path:
 
 def plot_errors(results: list[SimulationResult], path: Path | str) -> Path:
     """Joint tracking errors e_l1..e_l3 [m] and e_gamma [rad] of one or more runs (paper Figs. 5-6)."""
-    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
-    for ax, (column, ylabel) in zip(axes, ERROR_PANELS):
+    return _panels(results, ERROR_PANELS, path, "Tracking errors e1 = q - q_ref", (8, 9))
+
+
+def plot_columns(results: list[SimulationResult], columns: list[str], path: Path | str) -> Path:
+    """Any columns of one or more runs, one panel per column."""
+    return _panels(results, [(c, c) for c in columns], path, None, (8, 2.2 * len(columns) + 1))
+
+
+def _panels(results: list[SimulationResult], panels, path: Path | str, title: str | None,
+            figsize: tuple[float, float]) -> Path:
+    """One panel per (column, y label), every run that has the column on it."""
+    fig, axes = plt.subplots(len(panels), 1, figsize=figsize, sharex=True, squeeze=False)
+    for ax, (column, ylabel) in zip(axes[:, 0], panels):
         for i, result in enumerate(results):
             if column in result.columns:
                 ax.plot(result.time, result[column], lw=1.0, label=_label(result, f"run {i + 1}"))
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle("Tracking errors e1 = q - q_ref")
-    return _save(fig, path)
-
-
-def plot_columns(results: list[SimulationResult], columns: list[str], path: Path | str) -> Path:
-    """Any columns of one or more runs, one panel per column."""
-    fig, axes = plt.subplots(len(columns), 1, figsize=(8, 2.2 * len(columns) + 1), sharex=True, squeeze=False)
-    for ax, column in zip(axes[:, 0], columns):
-        for i, result in enumerate(results):
-            if column in result.columns:
-                ax.plot(result.time, result[column], lw=1.0, label=_label(result, f"run {i + 1}"))
-        ax.set_ylabel(column)
-        ax.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[-1, 0].set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title)
     return _save(fig, path)
 
 
