@@ -13,6 +13,8 @@ from pathlib import Path
 
 from pythonfmu.builder import FmuBuilder
 
+from .binary_patch import repair_fmu
+
 ROOT = Path(__file__).resolve().parent.parent
 BUILD_DIR = ROOT / "build"
 FMU_DIR = BUILD_DIR / "fmus"
@@ -60,6 +62,7 @@ def build_fmu(recipe: FmuRecipe, dest: Path = FMU_DIR) -> Path:
     finally:
         sys.path[:] = saved_path
         sys.modules.pop(recipe.script.stem, None)
+    repair_fmu(path)  # pythonfmu 0.7.0's Linux binary writes into freed memory at exit (cosim/binary_patch.py)
     log.info("built %s", path)
     return Path(path)
 
