@@ -184,12 +184,18 @@ class DSCController:
                              xbar2=xbar2, x2d=x2d, dx2d=dx2d, saturated=saturated)
 
     def advance(self, dt: float) -> None:
-        """Advance the filter one communication step dt [s]: x2d += dt (xbar2 - x2d)/tau (explicit Euler)."""
+        """Advance the filter one communication step dt [s]: x2d += dt (xbar2 - x2d)/tau (explicit Euler).
+
+        Refuses dt >= 2 tau, where that scheme is unstable, instead of returning a diverging filter state.
+        """
         if not is_finite_number(dt) or dt <= 0.0:
             raise ValueError(f"dt must be finite and > 0 s, got {dt!r}")
         if self._x2d is None or self._xbar2 is None:
             raise ValueError("advance called before any evaluate: the filter state x2d is not initialized")
         tau = self.gains.tau
+        if dt >= 2.0 * tau:  # |1 - dt/tau| >= 1: the explicit-Euler filter would grow without bound
+            raise ValueError(f"communication step dt = {dt!r} s is too long for the DSC filter (explicit Euler "
+                             f"with tau = {tau!r} s is stable only for dt < 2 tau = {2.0 * tau!r} s)")
         x2d = self._x2d
         xbar2 = self._xbar2
         self._x2d = [x2d[i] + dt * (xbar2[i] - x2d[i]) / tau for i in range(4)]

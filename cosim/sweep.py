@@ -958,7 +958,7 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Run many parameter sets of the SSP (default build/FuzzyDSCPlatform.ssp, else the paper "
                     "loop of build/fmus) and collect one row per run (parameters, max/RMS errors, peak "
                     "forces, wall time) in a CSV. Re-running into the same file skips the runs it already "
-                    "holds.")
+                    "holds. The exit status is 1 when any run failed (its row, with the error, is on file).")
     p.add_argument("--grid", action="append", type=_parse_axis, metavar="INSTANCE.VAR=V1,V2,...",
                    help="a grid axis (repeatable; the runs are the product of the axes)")
     p.add_argument("--runs", metavar="FILE", help="run list: CSV with instance.variable columns (or YAML, "
@@ -1031,4 +1031,4 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if plot is not None:
         print(f"figure: {plot_sweep(rows, plot)}")
     print(f"results: {output}")
-    return 0
+    return 1 if failed else 0  # every row is on file either way; a script or CI job sees the failures

@@ -96,6 +96,8 @@ def test_controller_rejects_invalid_gain_and_misuse(fmu_dir) -> None:
         assert "k1 is a fixed parameter" in s.errors()
         assert s.get("F1") == [pytest.approx(196.0)]
         assert s.step(0.0) == 2 and "step size must be > 0" in s.errors()
+        assert s.step(0.2) == 2 and "dt = 0.2 s is too long for the DSC filter" in s.errors()
+        assert s.step() == 0  # the refused step changed nothing: the next one continues from t = 0
         s.t = 5.0
         assert s.step() == 2 and "does not continue the FMU's time" in s.errors()
     with Slave(fmu_dir / "FuzzyDSCController.fmu", initialize=False) as s:

@@ -182,6 +182,18 @@ def test_advance_rejects_bad_dt(dt: float) -> None:
         c.advance(dt)
 
 
+def test_advance_refuses_steps_where_the_euler_filter_is_unstable() -> None:
+    c = DSCController(P, DSCGains(tau=0.09), use_fuzzy=False)
+    c.evaluate(HOME, ZERO, HOME, ZERO)  # x2d = 0
+    c.evaluate(HOME, (0.3, 0.0, -0.2, 1.0), HOME, ZERO)  # xbar2 = dq_ref
+    before = c.get_state()
+    with pytest.raises(ValueError, match=r"dt = 0\.18 s is too long .* dt < 2 tau = 0\.18 s"):
+        c.advance(0.18)
+    assert c.get_state() == before  # the filter state is untouched
+    c.advance(0.179)  # just stable: |1 - dt/tau| < 1, x2d = (0.179 / 0.09) xbar2
+    assert c.get_state()["x2d"] == pytest.approx([0.179 / 0.09 * v for v in (0.3, 0.0, -0.2, 1.0)], abs=1e-15)
+
+
 def test_advance_before_evaluate_raises() -> None:
     c = DSCController(P)
     with pytest.raises(ValueError, match="before any evaluate"):

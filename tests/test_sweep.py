@@ -344,8 +344,9 @@ def test_cli_grid_serial_resume_and_plot(tmp_path, fmu_dir, capsys) -> None:
     runs = tmp_path / "runs.csv"
     runs.write_text("plant.m_p\n-3\n")
     assert _cli(["sweep", "--runs", str(runs), "--serial", "--stop-time", str(STOP), "--fmu-dir",
-                 str(fmu_dir), "--output", str(tmp_path / "f.csv"), "-q"]) == 0
+                 str(fmu_dir), "--output", str(tmp_path / "f.csv"), "-q"]) == 1
     assert "1 failed" in capsys.readouterr().out
+    assert [r["status"] for r in _file_rows(tmp_path / "f.csv")] == ["failed"]
     with pytest.raises(SweepError, match="nothing to sweep"):
         _cli(["sweep", "--serial"])
     with pytest.raises(SystemExit):
