@@ -217,14 +217,14 @@ def layer_costs(instance: str, model: str, fmu: LoadedFmu, number: int, reps: in
     return [line(f"{instance}.split raw C call = slave's Python method + C++/ctypes layer", "; ".join(parts), "us")]
 
 
-def controller_core_cost(number: int, reps: int) -> float:
+def controller_core_cost(number: int, reps: int, nominal_model: int = 0) -> float:
     """In-process controller evaluation (reference_to_joint_space + evaluate) at rest, for comparison [s]."""
     from controller_fmu.dsc import DSCController, DSCGains, reference_to_joint_space
     from controller_fmu.fuzzy import default_channels
     from plant_fmu.parameters import PlatformParameters
     plant = PlatformParameters()
     controller = DSCController(plant.without_person(), DSCGains(), default_channels(), use_fuzzy=True,
-                               F_max=plant.F_max, tau_max=plant.tau_max)
+                               nominal_model=nominal_model, F_max=plant.F_max, tau_max=plant.tau_max)
     pose, rates = (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
     q, dq = (plant.l0, plant.l0, plant.l0, 0.0), (0.0, 0.0, 0.0, 0.0)
 
@@ -286,6 +286,9 @@ def main(argv: Sequence[str] | None = None) -> list[str]:
     core = controller_core_cost(number, reps)
     emit(lines, line("controller.core_evaluation in process (reference_to_joint_space + evaluate, no FMI)",
                      core * 1e6, "us"))
+    exact = controller_core_cost(number, reps, nominal_model=1)
+    emit(lines, line("controller.core_evaluation with nominal_model = 1 (the exact robot model, one model "
+                     "evaluation)", exact * 1e6, "us"))
     per_step, n_connections = master_calls(fmu_dir)
     total = sum(per_step.values())
     by_kind = Counter()

@@ -144,9 +144,7 @@ class DSCController:
         """Nominal M_hat [kg, kg.m, kg.m^2], h_hat = C dq [N, N.m] and D_hat [N, N.m] at the measured state."""
         if self._dynamics is None:
             return self._M0, (0.0, 0.0, 0.0, 0.0), self._D0
-        dyn = self._dynamics
-        return (dyn.mass_matrix(self._robot, q), dyn.coriolis_vector(self._robot, q, dq),
-                dyn.gravity_vector(self._robot, q))
+        return self._dynamics.model(self._robot, q, dq)
 
     def evaluate(self, q_ref: Sequence[float], dq_ref: Sequence[float], q: Sequence[float],
                  dq: Sequence[float]) -> ControlOutput:

@@ -87,6 +87,14 @@ def gravity_vector(p: PlatformParameters, q) -> Vector4:
     return t[14] + w * t[18], t[15] + w * t[19], t[16] + w * t[20], t[17] + w * t[21]
 
 
+def model(p: PlatformParameters, q, dq) -> tuple[Matrix4, Vector4, Vector4]:
+    """M(q), h = C(q, dq) dq and the static gravity D(q) of :func:`gravity_vector`, from one evaluation."""
+    t = _terms(p, q, dq)
+    w = p.m_h * p.g
+    return (_unpack_matrix(t), (t[10], t[11], t[12], t[13]),
+            (t[14] + w * t[18], t[15] + w * t[19], t[16] + w * t[20], t[17] + w * t[21]))
+
+
 def person_com_height(p: PlatformParameters, q) -> float:
     """Height z_h of the person's CoM above the home panel centre (l0 dropped) [m]."""
     alpha, beta = _tilt(p, q)

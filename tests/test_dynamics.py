@@ -316,6 +316,15 @@ def test_gravity_vector_is_the_gradient_of_the_potential_energy(name):
         assert np.max(np.abs(g - np.array(dyn.robot_gravity_vector(p, tuple(q))) - p.m_h * p.g * z)) < 1e-12
 
 
+@pytest.mark.parametrize("name", ALL)
+def test_model_gives_the_three_terms_of_one_evaluation_exactly(name):
+    p = ALL[name]
+    for q, dq in workspace_states(p, 10, seed=29):
+        q, dq = tuple(q), tuple(dq)
+        assert dyn.model(p, q, dq) == (dyn.mass_matrix(p, q), dyn.coriolis_vector(p, q, dq),
+                                       dyn.gravity_vector(p, q))
+
+
 def test_potential_energy_at_home():
     p = PERSON
     q = (p.l0, p.l0, p.l0, 0.4)
