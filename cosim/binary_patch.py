@@ -13,8 +13,9 @@ Every process that loads a pythonfmu 0.7.0 FMU on Linux writes into freed heap m
 Whether that corrupts glibc's heap depends on its layout: most runs exit cleanly, some abort with
 "corrupted double-linked list" (exit status -6) after all results are written. valgrind shows it on every
 run ("Invalid read of size 4 at finalizePythonInterpreter ... inside a block free'd by
-__run_exit_handlers"). The upstream fix (pythonfmu3) allocates the state once and never destroys it; no
-pythonfmu release for FMI 2 has it yet and the sdist carries no C++ sources to rebuild from.
+__run_exit_handlers"). A later version of the same C++ code (in pythonfmu3's sources) allocates the state
+once and never destroys it; pythonfmu 0.7.0 is the newest release for FMI 2, and its sdist carries no C++
+sources to rebuild the library from.
 
 The repair: ``onLibraryUnload`` becomes a plain ``ret``. Because the library is never unloaded before
 ``exit``, its only call ever happens after the ``shared_ptr`` destructor has released the state, so
