@@ -82,7 +82,11 @@ def com_height_gradient(p: PlatformParameters, q) -> Vector4:
 
 def gravity_vector(p: PlatformParameters, q) -> Vector4:
     """Total static gravity D_robot + m_h g Z of robot plus the person at its nominal weight [N, N*m]."""
-    t = _terms(p, q)
+    return _static_gravity(p, _terms(p, q))
+
+
+def _static_gravity(p: PlatformParameters, t) -> Vector4:
+    """D_robot + m_h g Z from the generated terms ``t`` [N, N*m]."""
     w = p.m_h * p.g
     return t[14] + w * t[18], t[15] + w * t[19], t[16] + w * t[20], t[17] + w * t[21]
 
@@ -90,9 +94,7 @@ def gravity_vector(p: PlatformParameters, q) -> Vector4:
 def model(p: PlatformParameters, q, dq) -> tuple[Matrix4, Vector4, Vector4]:
     """M(q), h = C(q, dq) dq and the static gravity D(q) of :func:`gravity_vector`, from one evaluation."""
     t = _terms(p, q, dq)
-    w = p.m_h * p.g
-    return (_unpack_matrix(t), (t[10], t[11], t[12], t[13]),
-            (t[14] + w * t[18], t[15] + w * t[19], t[16] + w * t[20], t[17] + w * t[21]))
+    return _unpack_matrix(t), (t[10], t[11], t[12], t[13]), _static_gravity(p, t)
 
 
 def person_com_height(p: PlatformParameters, q) -> float:
