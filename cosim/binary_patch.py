@@ -13,9 +13,10 @@ Every process that loads a pythonfmu 0.7.0 FMU on Linux writes into freed heap m
 Whether that corrupts glibc's heap depends on its layout: most runs exit cleanly, some abort with
 "corrupted double-linked list" (exit status -6) after all results are written. valgrind shows it on every
 run ("Invalid read of size 4 at finalizePythonInterpreter ... inside a block free'd by
-__run_exit_handlers"). A later version of the same C++ code (in pythonfmu3's sources) allocates the state
-once and never destroys it; pythonfmu 0.7.0 is the newest release for FMI 2, and its sdist carries no C++
-sources to rebuild the library from.
+__run_exit_handlers"). pythonfmu3 0.3.4 (FMI 3.0) ships the same defect (measured: the same two invalid
+accesses in ``finalizePythonInterpreter``, fixed by the same one-byte repair at 0x16b80 of its binary; see
+docs/fmi3.md); pythonfmu 0.7.0 is the newest release for FMI 2, and its sdist carries no C++ sources to
+rebuild the library from.
 
 The repair: ``onLibraryUnload`` becomes a plain ``ret``. Because the library is never unloaded before
 ``exit``, its only call ever happens after the ``shared_ptr`` destructor has released the state, so

@@ -25,19 +25,28 @@ TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 """FMI 2.0 variable types (FMI 3.0 names are mapped onto them by :data:`VALUE_TYPE`)."""
 TRANSFER_TYPES = ("Real", "Integer", "Boolean")
 """Types the master moves along connections (through preallocated numeric buffers)."""
+FMI3_KINDS = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
+"""FMI 3.0 types that are FMI 2.0 types under another name: an FMI 3.0 variable of one of them gets the FMI
+2.0 name as its :attr:`FmuVariable.type`, so that connections, ports and setters treat both versions alike."""
 VALUE_TYPE = {
     "Float64": "Real",
     "Float32": "Real",
     **{f"{sign}Int{bits}": "Integer" for sign in ("", "U") for bits in (8, 16, 32, 64)},
 }
 """FMI 3.0 type -> the FMI 2.0 type whose value conversion applies."""
+FMI_VERSIONS = ("2.0", "3.0")
+"""The FMI versions of the co-simulation FMUs that fdsc drives (and that may be mixed in one system)."""
 MODES = ("instantiated", "initialization", "step")
 """FMI states in which a variable may be set: after instantiation, in initialization mode, in step mode."""
 
 
 @dataclass(frozen=True)
 class FmuVariable:
-    """One model variable: name, value reference, FMI type, causality, variability, unit, start value."""
+    """One model variable: name, value reference, FMI type, causality, variability, unit, start value.
+
+    ``type`` is the FMI 2.0 name (an FMI 3.0 ``Float64`` is ``Real``, see :data:`FMI3_KINDS`); ``fmi_type``
+    is the type as the model description spells it (``Float64``), or None when the two are the same.
+    """
 
     name: str
     value_reference: int
@@ -48,6 +57,7 @@ class FmuVariable:
     unit: str | None = None
     start: Any = None
     description: str = ""
+    fmi_type: str | None = None
 
     def may_set(self, mode: str = "instantiated") -> bool:
         """Whether FMI 2.0 allows setting this variable in ``mode`` (one of :data:`MODES`)."""
@@ -126,9 +136,13 @@ def _read(path: str, mtime_ns: int, size: int) -> FmuInfo:
     except Exception as exc:  # noqa: BLE001 - any reader failure is a broken FMU
         raise _Unreadable(str(exc)) from None
     variables = {}
+    fmi3 = str(md.fmiVersion).startswith("3")
     for v in md.modelVariables:
         unit = v.unit if v.unit else (v.declaredType.unit if v.declaredType is not None else None)
-        variable_type = v.type if v.type in TYPES or v.type in VALUE_TYPE else "Enumeration"
+        if fmi3:
+            variable_type = FMI3_KINDS.get(v.type, v.type)
+        else:
+            variable_type = v.type if v.type in TYPES or v.type in VALUE_TYPE else "Enumeration"
         variables[v.name] = FmuVariable(
             v.name,
             v.valueReference,
@@ -139,6 +153,7 @@ def _read(path: str, mtime_ns: int, size: int) -> FmuInfo:
             unit,
             v.start,
             v.description or "",
+            v.type if variable_type != v.type else None,
         )
     dependencies: dict[str, tuple[str, ...] | None] = {}
     for unknown in md.outputs:

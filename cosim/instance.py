@@ -2,9 +2,9 @@
 
 :class:`FmuInstance` holds what does not depend on the FMI version (the log buffer, status checks, timers,
 typed parameter setting, the extraction folder); :class:`Fmi2Instance` is the FMI 2.0 co-simulation
-flavour over fmpy's ``FMU2Slave``. :func:`open_instance` picks the class from the FMU's ``fmiVersion``
-(:data:`INSTANCE_TYPES`), so an FMI 3.0 class (over fmpy's ``FMU3Slave``) is one more entry and the
-master's run loop does not change: it only calls the methods below.
+flavour over fmpy's ``FMU2Slave``, :class:`Fmi3Instance` the FMI 3.0 one over ``FMU3Slave``.
+:func:`open_instance` picks the class from the FMU's ``fmiVersion`` (:data:`INSTANCE_TYPES`); the master's run
+loop does not depend on the version (systems may mix both): it only calls the methods below.
 
 The hot path is :meth:`FmuInstance.do_step` and :meth:`FmuInstance.transfer`: raw ctypes calls on
 preallocated :class:`Port` buffers, one batched get or set per variable type. :meth:`native_handles` gives
@@ -32,6 +32,7 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2StepFinishedTYPE,
 )
+from fmpy.fmi3 import FMU3Slave
 
 from .errors import MasterError, SystemDefinitionError
 from .fmi_logger import logger_callback
@@ -55,15 +56,24 @@ class Port:
     __slots__ = ("type", "names", "size", "value_references", "values", "view", "function", "call")
 
     def __init__(
-        self, type_name: str, names: list[str], value_references: list[int], function: Any, call: str
+        self,
+        type_name: str,
+        names: list[str],
+        value_references: list[int],
+        function: Any,
+        call: str,
+        ctype: Any = None,
+        dtype: Any = None,
     ) -> None:
-        ctype: Any = _CTYPES[type_name]
+        ctype = _CTYPES[type_name] if ctype is None else ctype
         self.type = type_name
         self.names = list(names)
         self.size = len(value_references)
         self.value_references = (ctypes.c_uint * max(1, self.size))(*value_references)
         self.values = (ctype * max(1, self.size))()
-        self.view = np.frombuffer(self.values, dtype=_DTYPES[type_name])[: self.size]
+        self.view = np.frombuffer(self.values, dtype=_DTYPES[type_name] if dtype is None else dtype)[
+            : self.size
+        ]
         self.function = function
         self.call = call
 
@@ -76,6 +86,8 @@ class FmuInstance:
     """
 
     fmi_version: ClassVar[str] = ""
+    prefix: ClassVar[str] = ""
+    """Prefix of the FMI function names in messages (``fmi2``, ``fmi3``)."""
 
     def __init__(
         self,
@@ -225,11 +237,11 @@ class FmuInstance:
             self.instantiate(logging_on, t)
 
     def instantiate(self, logging_on: bool = True, t: float | None = None, check: bool = True) -> None:
-        """fmi2Instantiate (checked unless ``check`` is False: test helpers look at the log themselves)."""
+        """Instantiate (checked unless ``check`` is False: test helpers look at the log themselves)."""
         self._instantiate(logging_on)
         self.instantiated = True
         if check:
-            self.check(0, "fmi2Instantiate", t)
+            self.check(0, f"{self.prefix}Instantiate", t)
 
     def set_values(self, values: Mapping[str, Any], t: float | None) -> None:
         """Set named start/parameter values, converted to each variable's type."""
@@ -245,7 +257,7 @@ class FmuInstance:
             converted = convert_value(value, variable.type, full)
             vr = variable.value_reference
             self.call(
-                f"fmi2Set{variable.type}({name})",
+                f"{self.prefix}Set{variable.fmi_type or variable.type}({name})",
                 t,
                 lambda setter=setter, vr=vr, converted=converted: setter([vr], [converted]),  # type: ignore[misc]
             )
@@ -285,6 +297,7 @@ class Fmi2Instance(FmuInstance):
     functions on the hot path."""
 
     fmi_version = "2.0"
+    prefix = "fmi2"
 
     def _load(self) -> None:
         self.slave = FMU2Slave(
@@ -386,8 +399,146 @@ class Fmi2Instance(FmuInstance):
         return handles
 
 
-INSTANCE_TYPES: dict[str, type[FmuInstance]] = {"2.0": Fmi2Instance}
-"""The instance class per ``fmiVersion`` (FMI 3.0: a class over fmpy's FMU3Slave goes here)."""
+_FMI3_NAMES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+_FMI3_CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int32, "Boolean": ctypes.c_bool}
+_FMI3_DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_}
+
+
+class Fmi3Instance(FmuInstance):
+    """An FMI 3.0 co-simulation instance over fmpy's ``FMU3Slave`` (``slave``): the same methods as
+    :class:`Fmi2Instance`, with FMI 3.0's calls (``fmi3GetFloat64`` ..., one-byte ``fmi3Boolean``, the
+    logger without varargs, ``fmi3DoStep``'s flags). No event mode, no early return."""
+
+    fmi_version = "3.0"
+    prefix = "fmi3"
+
+    def _load(self) -> None:
+        self.slave = FMU3Slave(
+            guid=self.info.guid,
+            unzipDirectory=self.unzip_dir,
+            modelIdentifier=self.info.model_identifier,
+            instanceName=self.name,
+        )
+        self.functions = self.slave._functions
+        self.do_step_function = self.functions["fmi3DoStep"]
+        self._flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
+        self._flag_refs = tuple(ctypes.byref(flag) for flag in self._flags)
+        self._instance: Any = None
+
+    def _log3(self, env: Any, status: int, category: bytes, message: bytes) -> None:
+        self._on_log(env, self.name.encode(), status, category, message)
+
+    def _instantiate(self, logging_on: bool) -> None:
+        try:
+            self.slave.instantiate(loggingOn=logging_on, logMessage=self._log3)
+        except Exception:  # noqa: BLE001 - fmpy raises a bare Exception for a NULL instance
+            self.check(3, "fmi3InstantiateCoSimulation", None)
+            raise
+        self._instance = self.slave.component
+
+    def _reset(self, t: float) -> None:
+        self.call("fmi3Reset", t, self.slave.reset)
+
+    def _setter(self, type_name: str) -> Callable[[list[int], list[Any]], Any] | None:
+        return {
+            "Real": self.slave.setFloat64,
+            "Integer": self.slave.setInt32,
+            "Boolean": self.slave.setBoolean,
+            "String": self.slave.setString,
+        }.get(type_name)
+
+    def enter_initialization(self, start_time: float, stop_time: float | None) -> None:
+        slave = self.slave
+        self.call(
+            "fmi3EnterInitializationMode",
+            start_time,
+            lambda: slave.enterInitializationMode(startTime=start_time, stopTime=stop_time),
+        )
+
+    def exit_initialization(self, t: float) -> None:
+        self.call("fmi3ExitInitializationMode", t, self.slave.exitInitializationMode)
+
+    def make_port(self, type_name: str, names: list[str], direction: str) -> Port:
+        if direction not in ("get", "set"):
+            raise ValueError(f"direction must be 'get' or 'set', got {direction!r}")
+        call = f"fmi3{direction.capitalize()}{_FMI3_NAMES[type_name]}"
+        vrs = [self.info.variables[name].value_reference for name in names]
+        return Port(
+            type_name,
+            names,
+            vrs,
+            self.functions[call],
+            call,
+            _FMI3_CTYPES[type_name],
+            _FMI3_DTYPES[type_name],
+        )
+
+    def transfer(self, ports: Iterable[Port], t: float) -> None:
+        started = time.perf_counter()
+        instance = self._instance
+        for port in ports:
+            status = port.function(instance, port.value_references, port.size, port.values, port.size)
+            if status > 1 or self.error_logged:
+                self.check(status, port.call, t)
+        self.io_time += time.perf_counter() - started
+
+    def do_step(self, t: float, step: float) -> None:
+        started = time.perf_counter()
+        status = self.do_step_function(self._instance, t, step, True, *self._flag_refs)
+        self.step_time += time.perf_counter() - started
+        if status > 1 or self.error_logged:
+            self.check(status, "fmi3DoStep", t)
+        if self._flags[1].value:
+            text = self.log_text()
+            raise MasterError(
+                f"{self.name}: fmi3DoStep asked to terminate the simulation at t = {t:.9g} s: "
+                f"{text or 'no log message'}",
+                instance=self.name,
+                call="fmi3DoStep",
+                time=t,
+                log_text=text,
+            )
+
+    def save_state(self, t: float) -> bytes:
+        blob = b""
+
+        def save() -> None:
+            nonlocal blob
+            state = self.slave.getFMUState()
+            try:
+                blob = bytes(self.slave.serializeFMUState(state))
+            finally:
+                self.slave.freeFMUState(state)
+
+        self.call("fmi3SerializeFMUState", t, save)
+        return blob
+
+    def restore_state(self, blob: bytes, t: float) -> None:
+        def restore() -> None:
+            state = self.slave.deserializeFMUState(blob)
+            try:
+                self.slave.setFMUState(state)
+            finally:
+                self.slave.freeFMUState(state)
+
+        self.call("fmi3SetFMUState", t, restore)
+
+    def _terminate(self) -> None:
+        self.slave.terminate()
+
+    def _free(self) -> None:
+        if self.instantiated:
+            self.slave.freeInstance()
+        else:
+            self.slave.freeLibrary()
+        self._instance = None
+
+    def native_handles(self) -> dict[str, int]:
+        raise NotImplementedError("the compiled stepping loop calls FMI 2.0 functions only")
+
+
+INSTANCE_TYPES: dict[str, type[FmuInstance]] = {"2.0": Fmi2Instance, "3.0": Fmi3Instance}
+"""The instance class per ``fmiVersion``."""
 
 
 def open_instance(path: Path | str, name: str, **options: Any) -> FmuInstance:

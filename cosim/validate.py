@@ -43,10 +43,13 @@ def describe(path: Path) -> str:
         return describe_ssp(path)
     info = read_fmu_info(path)
     lines = [f"{info.model_name} (FMI {info.fmi_version}, {info.generation_tool})", info.description]
+    independent = [v.name for v in info.variables.values() if v.causality == "independent"]
+    if independent:
+        lines.append(f"independent variable: {', '.join(independent)} [s]")
     for causality in ("input", "output", "parameter"):
         variables = [v for v in info.variables.values() if v.causality == causality]
         lines.append(f"{causality}s ({len(variables)}):")
         for v in variables:
             unit = f" [{v.unit}]" if v.unit else ""
-            lines.append(f"  {v.name}{unit} {v.type} start={v.start} - {v.description}")
+            lines.append(f"  {v.name}{unit} {v.fmi_type or v.type} start={v.start} - {v.description}")
     return "\n".join(lines)

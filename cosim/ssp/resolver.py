@@ -15,6 +15,7 @@ from typing import Any
 
 from ..errors import SspError, SystemDefinitionError
 from ..fmu_info import (
+    FMI_VERSIONS,
     FmuInfo,
     FmuVariable,
     connection_problem,
@@ -44,14 +45,16 @@ def _unit_hint(ssd: Ssd, source_unit: str | None, target_unit: str | None) -> st
 
 
 def _read_fmu(path: Path, display: str) -> FmuInfo:
-    """The FMU's variables, after a hardened look at its modelDescription.xml; FMI 2.0 co-simulation only."""
+    """The FMU's variables, after a hardened look at its modelDescription.xml; FMI 2.0 or 3.0 co-simulation."""
     check_fmu_xml(path, display)
     try:
         info = read_fmu_info(path)
     except SystemDefinitionError as exc:
         raise SspError(f"{display}: {exc}") from None
-    if info.fmi_version != "2.0" or info.model_identifier is None:
-        raise SspError(f"{display}: not an FMI 2.0 co-simulation FMU (fmiVersion {info.fmi_version})")
+    if info.fmi_version not in FMI_VERSIONS or info.model_identifier is None:
+        raise SspError(
+            f"{display}: not an FMI {' or '.join(FMI_VERSIONS)} co-simulation FMU (fmiVersion {info.fmi_version})"
+        )
     return info
 
 
