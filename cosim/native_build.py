@@ -7,6 +7,10 @@ descriptions, start values and output dependencies (no ``needsExecutionTool``, F
 ``SourceFiles``). The C sources go into ``sources/`` (flat, with the FMI 2.0 headers), so that an importer
 can rebuild ``binaries/`` from them alone (``fmpy compile``); here gcc compiles
 ``binaries/<platform>/<id>.so`` from exactly those files.
+
+Every function takes ``fmi_version`` (``"2.0"``, the default, or ``"3.0"``): the FMI 3.0 flavour is the same
+model over ``fmi3Functions.c``, with the FMI 3.0 headers, ``binaries/x86_64-linux`` and
+``sources/buildDescription.xml`` (the XML writers are in :mod:`cosim.native_md`).
 """
 
 from __future__ import annotations
@@ -25,18 +29,28 @@ import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
 import fmpy
 
-from fmu_support.variables import DEFAULT_EXPERIMENT, UNIT_BASES, FmuTable, Variable
+from fmu_support.variables import FmuTable
 
+from .native_md import build_description, model_description, time_value_reference
 from .paths import NATIVE_FMU_DIR
 
 ROOT = Path(__file__).resolve().parent.parent
 FMI_LAYER = ROOT / "fmu_support" / "native"
 LAYER_SOURCES = ("fdsc_repr.c", "fdsc_instance.c", "fmi2Functions.c")
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
+FMI3_WORDS = {
+    "FDSC_API": "fmi3",
+    "FDSC_REAL_NAME": "Float64",
+    "FDSC_INTEGER_NAME": "Int32",
+    "FDSC_STATE_NAME": "FMUState",
+    "FDSC_TOKEN_NAME": "instantiationToken",
+    "FDSC_INSTANTIATE_NAME": "fmi3InstantiateCoSimulation",
+}
+"""The FMI 3.0 words of the shared layer's messages (fdsc_instance.c defaults to FMI 2.0's)."""
 CFLAGS = (
     "-std=c99",
     "-O2",
@@ -50,14 +64,6 @@ CFLAGS = (
 LDFLAGS = ("-shared", "-Wl,-z,defs", "-lm")
 GUID_NAMESPACE = uuid.UUID("5b0f3c2e-4d1a-5e8b-9c57-fd5c0a7e1f11")
 """Namespace of the uuid5 GUIDs: a GUID is a function of the variable table and the C sources."""
-LOG_CATEGORIES = {
-    "logStatusWarning": "Log messages with fmi2Warning status.",
-    "logStatusDiscard": "Log messages with fmi2Discard status.",
-    "logStatusError": "Log messages with fmi2Error status.",
-    "logStatusFatal": "Log messages with fmi2Fatal status.",
-    "logAll": "Log all messages.",
-}
-"""The log categories of the Python flavour (pythonfmu's), which the native layer uses too."""
 
 log = logging.getLogger(__name__)
 
@@ -100,10 +106,10 @@ class NativeRecipe:
         module, attribute = self.table.split(":")
         return getattr(importlib.import_module(module), attribute)
 
-    def source_paths(self) -> list[Path]:
+    def source_paths(self, fmi_version: str = "2.0") -> list[Path]:
         """Every C source and header that goes into ``sources/``, layer first, without duplicates."""
         files = [FMI_LAYER / "fdsc_fp.h", FMI_LAYER / "fdsc_repr.h", FMI_LAYER / "fdsc_instance.h"]
-        files += [FMI_LAYER / s for s in LAYER_SOURCES]
+        files += [FMI_LAYER / s for s in layer_sources(fmi_version)]
         folders: list[Path] = []
         for source in self.sources:
             path = ROOT / source
@@ -121,6 +127,13 @@ class NativeRecipe:
         if duplicates:
             raise ValueError(f"{self.name}: sources/ is flat, but these names occur twice: {duplicates}")
         return unique
+
+
+def layer_sources(fmi_version: str = "2.0") -> tuple[str, ...]:
+    """The shared layer's C files for an FMI version (fmi2Functions.c or fmi3Functions.c)."""
+    if fmi_version not in ("2.0", "3.0"):
+        raise ValueError(f"fmi_version must be '2.0' or '3.0', got {fmi_version!r}")
+    return LAYER_SOURCES if fmi_version == "2.0" else (*LAYER_SOURCES[:-1], "fmi3Functions.c")
 
 
 RECIPES: tuple[NativeRecipe, ...] = (
@@ -211,21 +224,6 @@ def c_identifier(name: str) -> str:
     return "vr_" + "".join(c if c.isalnum() or c == "_" else "_" for c in name)
 
 
-def _real_start(value: float) -> str:
-    """Start value as written by pythonfmu (``{:.16g}``), the text of the modelDescription."""
-    return f"{float(value):.16g}"
-
-
-def _start_text(variable: Variable) -> str:
-    if variable.type == "Real":
-        return _real_start(variable.start)  # type: ignore[arg-type]
-    if variable.type == "Boolean":
-        return "true" if variable.start else "false"
-    if variable.type == "Integer":
-        return str(int(variable.start))
-    return str(variable.start)
-
-
 def table_digest(table: FmuTable) -> dict:
     """Everything of a table that reaches the FMU, as plain data (the GUID hashes it)."""
     return {
@@ -250,16 +248,22 @@ def table_digest(table: FmuTable) -> dict:
     }
 
 
-def native_guid(table: FmuTable, sources: Sequence[Path] = ()) -> str:
-    """Deterministic GUID: uuid5 of the table and the content of the C sources."""
+def native_guid(table: FmuTable, sources: Sequence[Path] = (), fmi_version: str = "2.0") -> str:
+    """Deterministic GUID (FMI 3.0: instantiationToken): uuid5 of the table and the content of the C sources."""
     digest = hashlib.sha256(json.dumps(table_digest(table), sort_keys=True).encode())
+    if fmi_version != "2.0":
+        digest.update(f"fmi {fmi_version}".encode())
     for path in sources:
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return "{" + str(uuid.uuid5(GUID_NAMESPACE, digest.hexdigest())) + "}"
 
 
-def config_header(table: FmuTable, guid: str) -> str:
-    """The C config header (``fdsc_config.h``) of the shared FMI layer for one FMU."""
+def config_header(table: FmuTable, guid: str, fmi_version: str = "2.0") -> str:
+    """The C config header (``fdsc_config.h``) of the shared FMI layer for one FMU.
+
+    ``guid``: the GUID, or for FMI 3.0 the instantiationToken (then the header also names the FMI 3.0 words
+    of the layer's messages and the value reference of ``time``).
+    """
     lines = [
         f"/* {table.model_name}: generated by cosim/native_build.py from its FmuTable; do not edit. */",
         "#ifndef FDSC_CONFIG_H",
@@ -269,6 +273,15 @@ def config_header(table: FmuTable, guid: str) -> str:
         f"#define FDSC_GUID {_c_string(guid)}",
         f"#define FDSC_N_VARIABLES {len(table.variables)}",
         "",
+    ]
+    if fmi_version != "2.0":
+        lines += [f"/* FMI {fmi_version} */"]
+        lines += [f"#define {name} {_c_string(text)}" for name, text in FMI3_WORDS.items()]
+        lines += [
+            f"#define FDSC_TIME_VR {time_value_reference(table)}u /* the independent variable time */",
+            "",
+        ]
+    lines += [
         "/* value references */",
         "enum {",
     ]
@@ -301,125 +314,57 @@ def config_header(table: FmuTable, guid: str) -> str:
     return "\n".join(lines)
 
 
-def model_description(table: FmuTable, guid: str, source_files: Sequence[str]) -> str:
-    """The modelDescription.xml of the native flavour (the Python flavour's variables and structure)."""
-    root = Element(
-        "fmiModelDescription",
-        {
-            "fmiVersion": "2.0",
-            "modelName": table.model_name,
-            "guid": guid,
-            "generationTool": "fdsc cosim.native_build",
-            "variableNamingConvention": "structured",
-            "description": table.description,
-            "author": table.author,
-            "license": table.license,
-            "version": table.version,
-        },
-    )
-    cosim = SubElement(
-        root,
-        "CoSimulation",
-        {
-            "modelIdentifier": table.model_name,
-            "canHandleVariableCommunicationStepSize": "true",
-            "canInterpolateInputs": "false",
-            "canBeInstantiatedOnlyOncePerProcess": "false",
-            "canGetAndSetFMUstate": "true",
-            "canSerializeFMUstate": "true",
-            "canNotUseMemoryManagementFunctions": "true",
-        },
-    )
-    files = SubElement(cosim, "SourceFiles")
-    for name in source_files:
-        SubElement(files, "File", name=name)
-    units = table.units()
-    if units:
-        definitions = SubElement(root, "UnitDefinitions")
-        for unit in units:
-            element = SubElement(definitions, "Unit", name=unit)
-            bases = UNIT_BASES[unit]
-            if bases:
-                SubElement(element, "BaseUnit", {k: str(v) for k, v in bases.items()})
-    categories = SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
-        SubElement(categories, "Category", name=name, description=text)
-    SubElement(
-        root,
-        "DefaultExperiment",
-        {
-            "startTime": str(DEFAULT_EXPERIMENT["start_time"]),
-            "stopTime": str(DEFAULT_EXPERIMENT["stop_time"]),
-            "stepSize": str(DEFAULT_EXPERIMENT["step_size"]),
-        },
-    )
-    variables = SubElement(root, "ModelVariables")
-    for vr, v in enumerate(table.variables):
-        attributes = {"name": v.name, "valueReference": str(vr)}
-        if v.description:
-            attributes["description"] = v.description
-        attributes["causality"] = v.causality
-        attributes["variability"] = v.variability
-        if v.causality == "output":
-            attributes["initial"] = "exact"
-        element = SubElement(variables, "ScalarVariable", attributes)
-        typed = {"start": _start_text(v)}
-        if v.unit:
-            typed["unit"] = v.unit
-        SubElement(element, v.type, typed)
-    structure = SubElement(root, "ModelStructure")
-    outputs = [vr for vr, v in enumerate(table.variables) if v.causality == "output"]
-    if outputs:
-        node = SubElement(structure, "Outputs")
-        for vr in outputs:
-            inputs = table.variables[vr].depends_on
-            attributes = {
-                "index": str(vr + 1),
-                "dependencies": " ".join(str(table.index[i] + 1) for i in inputs),
-            }
-            if inputs:
-                attributes["dependenciesKind"] = " ".join("dependent" for _ in inputs)
-            SubElement(node, "Unknown", attributes)
-    indent(root, space="\t")
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
-
-
 # ---------------------------------------------------------------------------------------------- build
 def fmi2_header_dir() -> Path:
     """The FMI 2.0 headers (fmpy ships them in ``fmpy/c-code``)."""
+    return fmi_header_dir("2.0")
 
+
+def fmi_header_dir(fmi_version: str = "2.0") -> Path:
+    """The folder of the FMI 2.0 or 3.0 headers (fmpy ships both in ``fmpy/c-code``)."""
     directory = Path(fmpy.__file__).parent / "c-code"
-    missing = [h for h in FMI2_HEADERS if not (directory / h).is_file()]
+    headers = FMI2_HEADERS if fmi_version == "2.0" else FMI3_HEADERS
+    missing = [h for h in headers if not (directory / h).is_file()]
     if missing:
-        raise FileNotFoundError(f"fmpy {fmpy.__version__} ships no FMI 2.0 headers {missing} in {directory}")
+        raise FileNotFoundError(
+            f"fmpy {fmpy.__version__} ships no FMI {fmi_version} headers {missing} in {directory}"
+        )
     return directory
 
 
-def platform_folder() -> tuple[str, str]:
-    """The FMI 2.0 binaries folder of this platform and its shared-library suffix (``linux64``, ``.so``)."""
+def platform_folder(fmi_version: str = "2.0") -> tuple[str, str]:
+    """The binaries folder of this platform and its shared-library suffix.
 
-    return fmpy.platform, fmpy.sharedLibraryExtension
+    FMI 2.0: ``linux64``, FMI 3.0: ``x86_64-linux`` (the platform tuple); ``.so``.
+    """
+    folder = fmpy.platform if fmi_version == "2.0" else fmpy.platform_tuple
+    return folder, fmpy.sharedLibraryExtension
 
 
-def stage_sources(recipe: NativeRecipe, sources_dir: Path) -> tuple[FmuTable, str, list[str]]:
+def stage_sources(
+    recipe: NativeRecipe, sources_dir: Path, fmi_version: str = "2.0"
+) -> tuple[FmuTable, str, list[str]]:
     """Copy the recipe's C files, the FMI headers and the generated config into ``sources_dir``.
 
-    Returns the table, the GUID and the names of the .c files (the modelDescription's SourceFiles).
+    Returns the table, the GUID (FMI 3.0: instantiationToken) and the names of the .c files (FMI 2.0's
+    SourceFiles; FMI 3.0 also gets ``buildDescription.xml`` listing them).
     """
     table = recipe.load_table()
-    paths = recipe.source_paths()
+    paths = recipe.source_paths(fmi_version)
     missing = [str(p.relative_to(ROOT)) for p in paths if not p.is_file()]
     if missing:
         raise FileNotFoundError(f"{recipe.name}: C sources missing: {', '.join(missing)}")
-    guid = native_guid(table, paths)
+    guid = native_guid(table, paths, fmi_version)
     sources_dir.mkdir(parents=True, exist_ok=True)
     for path in paths:
         shutil.copyfile(path, sources_dir / path.name)
-    headers = fmi2_header_dir()
-    for name in FMI2_HEADERS:
+    headers = fmi_header_dir(fmi_version)
+    for name in FMI2_HEADERS if fmi_version == "2.0" else FMI3_HEADERS:
         shutil.copyfile(headers / name, sources_dir / name)
-    (sources_dir / "fdsc_config.h").write_text(config_header(table, guid))
+    (sources_dir / "fdsc_config.h").write_text(config_header(table, guid, fmi_version))
     c_files = [p.name for p in paths if p.suffix == ".c"]
+    if fmi_version != "2.0":
+        (sources_dir / "buildDescription.xml").write_text(build_description(table, c_files))
     return table, guid, c_files
 
 
@@ -465,9 +410,13 @@ def _zip_folder(folder: Path, target: Path) -> None:
 
 
 def build_native_fmu(
-    recipe: NativeRecipe, dest: Path = NATIVE_FMU_DIR, extra_flags: Sequence[str] = (), binary: bool = True
+    recipe: NativeRecipe,
+    dest: Path = NATIVE_FMU_DIR,
+    extra_flags: Sequence[str] = (),
+    binary: bool = True,
+    fmi_version: str = "2.0",
 ) -> Path:
-    """Generate, compile and zip one native FMU into ``dest/<name>.fmu``; return its path.
+    """Generate, compile and zip one native FMU (FMI 2.0 or 3.0) into ``dest/<name>.fmu``; return its path.
 
     ``extra_flags`` go to the compiler (e.g. sanitizers for tests); ``binary=False`` ships sources only.
     """
@@ -476,10 +425,11 @@ def build_native_fmu(
     target = dest / f"{recipe.name}.fmu"
     with tempfile.TemporaryDirectory(prefix=f"fdsc_native_{recipe.name}_") as stage_name:
         stage = Path(stage_name)
-        table, guid, c_files = stage_sources(recipe, stage / "sources")
-        (stage / "modelDescription.xml").write_text(model_description(table, guid, c_files))
+        table, guid, c_files = stage_sources(recipe, stage / "sources", fmi_version)
+        description = model_description(table, guid, c_files, fmi_version)
+        (stage / "modelDescription.xml").write_text(description)
         if binary:
-            folder, suffix = platform_folder()
+            folder, suffix = platform_folder(fmi_version)
             compile_binary(
                 stage / "sources",
                 c_files,
@@ -491,6 +441,8 @@ def build_native_fmu(
     return target
 
 
-def build_native_fmus(dest: Path = NATIVE_FMU_DIR, extra_flags: Sequence[str] = ()) -> list[Path]:
-    """Build every native FMU of the project into ``dest``."""
-    return [build_native_fmu(r, dest, extra_flags) for r in RECIPES]
+def build_native_fmus(
+    dest: Path = NATIVE_FMU_DIR, extra_flags: Sequence[str] = (), fmi_version: str = "2.0"
+) -> list[Path]:
+    """Build every native FMU of the project (FMI 2.0 or 3.0) into ``dest``."""
+    return [build_native_fmu(r, dest, extra_flags, fmi_version=fmi_version) for r in RECIPES]

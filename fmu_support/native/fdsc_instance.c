@@ -16,8 +16,25 @@
 
 #include "fdsc_repr.h"
 
+/* The FMI version's words in messages; fdsc_config.h of an FMI 3.0 build defines them ("fmi3", "Float64",
+ * "Int32", "FMUState", "instantiationToken"), so that both flavours log the same messages in their terms. */
 #ifndef FDSC_API
-#define FDSC_API "fmi2" /* prefix of the FMI function names in messages */
+#define FDSC_API "fmi2" /* prefix of the FMI function names */
+#endif
+#ifndef FDSC_REAL_NAME
+#define FDSC_REAL_NAME "Real"
+#endif
+#ifndef FDSC_INTEGER_NAME
+#define FDSC_INTEGER_NAME "Integer"
+#endif
+#ifndef FDSC_STATE_NAME
+#define FDSC_STATE_NAME "FMUstate"
+#endif
+#ifndef FDSC_TOKEN_NAME
+#define FDSC_TOKEN_NAME "GUID"
+#endif
+#ifndef FDSC_INSTANTIATE_NAME
+#define FDSC_INSTANTIATE_NAME FDSC_API "Instantiate"
 #endif
 
 #define TIME_TOLERANCE 1e-9
@@ -26,7 +43,7 @@
 
 const FdscVariable fdsc_variables[FDSC_N_VARIABLES] = FDSC_VARIABLE_TABLE;
 
-static const char *const TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
+static const char *const TYPE_NAMES[] = {FDSC_REAL_NAME, FDSC_INTEGER_NAME, "Boolean", "String"};
 static const char *const CAUSALITY_NAMES[] = {"parameter", "input", "output", "local"};
 
 /* ------------------------------------------------------------------------------------------ helpers */
@@ -73,14 +90,14 @@ static const char *category_of(FdscStatus status) {
 void fdsc_log(FdscInstance *instance, FdscStatus status, const char *format, ...) {
     char text[FDSC_MESSAGE_SIZE];
     va_list args;
-    if (!instance || !instance->logger || (status == FDSC_OK && !instance->logging_on)) {
+    if (!instance || !instance->sink || !instance->logger || (status == FDSC_OK && !instance->logging_on)) {
         return;
     }
     va_start(args, format);
     vsnprintf(text, sizeof text, format, args);
     va_end(args);
     /* the message is data, never the format */
-    instance->logger(instance->environment, instance->name, (int)status, category_of(status), "%s", text);
+    instance->sink(instance->logger, instance->environment, instance->name, (int)status, category_of(status), text);
 }
 
 static FdscStatus fail(FdscInstance *instance, const char *message) {
@@ -91,13 +108,16 @@ static FdscStatus fail(FdscInstance *instance, const char *message) {
     return FDSC_ERROR;
 }
 
-/* Percent-decoded path of a file URI (file:///p, file://localhost/p, file:/p) or of a plain absolute path. */
+/* Percent-decoded path of a file URI (file:///p, file://localhost/p, file:/p; FMI 2.0) or a plain absolute
+ * path, taken as it is (FMI 3.0's resourcePath). */
 static char *uri_to_path(const char *uri) {
     const char *p;
     char *out, *q;
+    int decode;
     if (!uri || !*uri) {
         return NULL;
     }
+    decode = uri[0] != '/';
     if (strncmp(uri, "file://localhost/", 17) == 0) {
         p = uri + 16;
     } else if (strncmp(uri, "file:///", 8) == 0) {
@@ -119,7 +139,7 @@ static char *uri_to_path(const char *uri) {
     }
     for (q = out; *p; p++) {
         int hi, lo;
-        if (p[0] == '%' && p[1] && p[2]) {
+        if (decode && p[0] == '%' && p[1] && p[2]) {
             hi = p[1] >= 'a' ? p[1] - 'a' + 10 : p[1] >= 'A' ? p[1] - 'A' + 10 : p[1] - '0';
             lo = p[2] >= 'a' ? p[2] - 'a' + 10 : p[2] >= 'A' ? p[2] - 'A' + 10 : p[2] - '0';
             if (hi >= 0 && hi < 16 && lo >= 0 && lo < 16 && (hi || lo)) {
@@ -177,30 +197,32 @@ static int start_values(FdscInstance *instance) {
 }
 
 FdscInstance *fdsc_instance_new(const char *name, const char *guid, const char *resource_location,
-                                FdscLogger logger, void *environment, int logging_on) {
+                                FdscLogSink sink, FdscHostLogger logger, void *environment, int logging_on) {
     FdscInstance probe;
     FdscInstance *instance;
     size_t state_size = fdsc_model_state_size();
     memset(&probe, 0, sizeof probe);
     probe.name = (char *)(name ? name : "?");
+    probe.sink = sink;
     probe.logger = logger;
     probe.environment = environment;
     if (!name) {
-        fdsc_log(&probe, FDSC_ERROR, FDSC_API "Instantiate: the instance name must not be NULL");
+        fdsc_log(&probe, FDSC_ERROR, FDSC_INSTANTIATE_NAME ": the instance name must not be NULL");
         return NULL;
     }
     if (!guid || strcmp(guid, FDSC_GUID) != 0) {
         fdsc_log(&probe, FDSC_ERROR,
-                 FDSC_API "Instantiate: GUID %s does not match %s's GUID %s (a modelDescription.xml of another "
-                          "build?)",
+                 FDSC_INSTANTIATE_NAME ": " FDSC_TOKEN_NAME " %s does not match %s's " FDSC_TOKEN_NAME
+                          " %s (a modelDescription.xml of another build?)",
                  guid ? guid : "NULL", FDSC_MODEL_NAME, FDSC_GUID);
         return NULL;
     }
     instance = (FdscInstance *)calloc(1, sizeof *instance);
     if (!instance) {
-        fdsc_log(&probe, FDSC_ERROR, FDSC_API "Instantiate: out of memory");
+        fdsc_log(&probe, FDSC_ERROR, FDSC_INSTANTIATE_NAME ": out of memory");
         return NULL;
     }
+    instance->sink = sink;
     instance->logger = logger;
     instance->environment = environment;
     instance->logging_on = logging_on;
@@ -209,7 +231,7 @@ FdscInstance *fdsc_instance_new(const char *name, const char *guid, const char *
     instance->model_state = (unsigned char *)calloc(1, state_size ? state_size : 1);
     instance->saved_model_state = (unsigned char *)calloc(1, state_size ? state_size : 1);
     if (!instance->name || !instance->model_state || !instance->saved_model_state || start_values(instance)) {
-        fdsc_log(&probe, FDSC_ERROR, FDSC_API "Instantiate: out of memory");
+        fdsc_log(&probe, FDSC_ERROR, FDSC_INSTANTIATE_NAME ": out of memory");
         fdsc_instance_free(instance);
         return NULL;
     }
@@ -414,7 +436,7 @@ static FdscStatus null_arrays(FdscInstance *instance, const char *function, size
 }
 
 FdscStatus fdsc_get_real(FdscInstance *instance, const uint32_t vr[], size_t n, double value[]) {
-    FdscStatus status = null_arrays(instance, FDSC_API "GetReal", n, vr, value);
+    FdscStatus status = null_arrays(instance, FDSC_API "Get" FDSC_REAL_NAME, n, vr, value);
     size_t i;
     if (status != FDSC_OK || n == 0) {
         return status;
@@ -452,7 +474,7 @@ static FdscStatus get_integers(FdscInstance *instance, const uint32_t vr[], size
 }
 
 FdscStatus fdsc_get_integer(FdscInstance *instance, const uint32_t vr[], size_t n, int value[]) {
-    return get_integers(instance, vr, n, value, FDSC_INTEGER, FDSC_API "GetInteger");
+    return get_integers(instance, vr, n, value, FDSC_INTEGER, FDSC_API "Get" FDSC_INTEGER_NAME);
 }
 
 FdscStatus fdsc_get_boolean(FdscInstance *instance, const uint32_t vr[], size_t n, int value[]) {
@@ -511,7 +533,7 @@ static void stored(FdscInstance *instance, uint32_t vr) {
 }
 
 FdscStatus fdsc_set_real(FdscInstance *instance, const uint32_t vr[], size_t n, const double value[]) {
-    FdscStatus status = null_arrays(instance, FDSC_API "SetReal", n, vr, value);
+    FdscStatus status = null_arrays(instance, FDSC_API "Set" FDSC_REAL_NAME, n, vr, value);
     size_t i;
     if (status != FDSC_OK) {
         return status;
@@ -571,7 +593,7 @@ static FdscStatus set_integers(FdscInstance *instance, const uint32_t vr[], size
 }
 
 FdscStatus fdsc_set_integer(FdscInstance *instance, const uint32_t vr[], size_t n, const int value[]) {
-    return set_integers(instance, vr, n, value, FDSC_INTEGER, FDSC_API "SetInteger");
+    return set_integers(instance, vr, n, value, FDSC_INTEGER, FDSC_API "Set" FDSC_INTEGER_NAME);
 }
 
 FdscStatus fdsc_set_boolean(FdscInstance *instance, const uint32_t vr[], size_t n, const int value[]) {
@@ -756,7 +778,7 @@ FdscStatus fdsc_state_save(FdscInstance *instance, unsigned char **blob, size_t 
     write_state(instance, &w);
     w.data = (unsigned char *)malloc(w.size);
     if (!w.data) {
-        fdsc_log(instance, FDSC_ERROR, FDSC_API "GetFMUstate: out of memory");
+        fdsc_log(instance, FDSC_ERROR, FDSC_API "Get" FDSC_STATE_NAME ": out of memory");
         return FDSC_ERROR;
     }
     total = w.size;
@@ -894,7 +916,7 @@ FdscStatus fdsc_state_restore(FdscInstance *instance, const unsigned char *blob,
     char *failure = NULL;
     int short_of_memory = 0;
     char message[FDSC_MESSAGE_SIZE];
-    if (fdsc_state_check(instance, blob, size, FDSC_API "SetFMUstate") != FDSC_OK) {
+    if (fdsc_state_check(instance, blob, size, FDSC_API "Set" FDSC_STATE_NAME) != FDSC_OK) {
         return FDSC_ERROR;
     }
     r.data = blob;
@@ -933,7 +955,7 @@ FdscStatus fdsc_state_restore(FdscInstance *instance, const unsigned char *blob,
             free(invalid[vr]);
         }
         free(failure);
-        fdsc_log(instance, FDSC_ERROR, FDSC_API "SetFMUstate: out of memory");
+        fdsc_log(instance, FDSC_ERROR, FDSC_API "Set" FDSC_STATE_NAME ": out of memory");
         return FDSC_ERROR;
     }
     clear_values(instance);
@@ -960,7 +982,7 @@ FdscStatus fdsc_state_restore(FdscInstance *instance, const unsigned char *blob,
         message[0] = '\0';
         if (fdsc_model_restore(instance, instance->model_state, message, sizeof message)) {
             char text_[FDSC_MESSAGE_SIZE];
-            snprintf(text_, sizeof text_, FDSC_API "SetFMUstate: restoring %s failed: %s", instance->name, message);
+            snprintf(text_, sizeof text_, FDSC_API "Set" FDSC_STATE_NAME ": restoring %s failed: %s", instance->name, message);
             return fail(instance, text_);
         }
     }

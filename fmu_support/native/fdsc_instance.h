@@ -62,15 +62,21 @@ typedef union {
     int32_t integer;
 } FdscValue;
 
-/* The host's logger, called as logger(environment, instance name, status, category, "%s", message). */
-typedef void (*FdscLogger)(void *environment, const char *instance_name, int status, const char *category,
-                           const char *format, ...);
+/* The host's logger as the layer sees it: any function pointer (cast back by the FMI layer that passed it). */
+typedef void (*FdscHostLogger)(void);
+
+/* How a message reaches the host: each FMI layer passes one. fmi2Functions.c calls the FMI 2.0 logger as
+ * logger(environment, instance name, status, category, "%s", message), fmi3Functions.c the FMI 3.0 one as
+ * logMessage(instanceEnvironment, status, category, message): the same message either way. */
+typedef void (*FdscLogSink)(FdscHostLogger logger, void *environment, const char *instance_name, int status,
+                            const char *category, const char *message);
 
 typedef struct FdscInstance {
     /* environment: not part of an FMU state */
     char *name;          /* instance name */
     char *resource_dir;  /* the FMU's resources folder as a file path, or NULL */
-    FdscLogger logger;   /* may be NULL: then nothing is logged */
+    FdscLogSink sink;      /* how messages reach logger (the FMI layer's) */
+    FdscHostLogger logger; /* the host's logger; may be NULL: then nothing is logged */
     void *environment;   /* the host's componentEnvironment */
     int logging_on;      /* debug logging (status OK messages); warnings and errors are always logged */
     void *resources;     /* the adapter's immutable data (e.g. a reference table), owned by the adapter */
@@ -96,10 +102,12 @@ typedef struct FdscInstance {
 /* ---------------------------------------------------------------------------------- the layer's API */
 FDSC_INTERNAL extern const FdscVariable fdsc_variables[FDSC_N_VARIABLES];
 
-/* A new instance in the instantiated mode with the start values, or NULL (logged) when the GUID is wrong
- * or memory is short. resource_location: the FMU's resources folder as a file URI (may be NULL). */
+/* A new instance in the instantiated mode with the start values, or NULL (logged) when the GUID (FMI 3.0:
+ * the instantiationToken) is wrong or memory is short. resource_location: the FMU's resources folder as a
+ * file URI or (FMI 3.0) a path (may be NULL). */
 FDSC_INTERNAL FdscInstance *fdsc_instance_new(const char *name, const char *guid, const char *resource_location,
-                                              FdscLogger logger, void *environment, int logging_on);
+                                              FdscLogSink sink, FdscHostLogger logger, void *environment,
+                                              int logging_on);
 FDSC_INTERNAL void fdsc_instance_free(FdscInstance *instance);
 FDSC_INTERNAL FdscStatus fdsc_instance_reset(FdscInstance *instance);
 

@@ -66,10 +66,16 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     return status;
 }
 
+/* The layer's messages to the FMI 2.0 logger: the message is data, never the format. */
+static void log_sink(FdscHostLogger logger, void *environment, const char *instance_name, int status,
+                     const char *category, const char *message) {
+    ((fmi2CallbackLogger)logger)(environment, instance_name, (fmi2Status)status, category, "%s", message);
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    FdscLogger logger = functions ? (FdscLogger)functions->logger : NULL;
+    fmi2CallbackLogger logger = functions ? functions->logger : NULL;
     void *environment = functions ? functions->componentEnvironment : NULL;
     (void)visible;
     if (fmuType != fmi2CoSimulation) {
@@ -79,8 +85,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         }
         return NULL;
     }
-    return (fmi2Component)fdsc_instance_new(instanceName, fmuGUID, fmuResourceLocation, logger, environment,
-                                            loggingOn != fmi2False);
+    return (fmi2Component)fdsc_instance_new(instanceName, fmuGUID, fmuResourceLocation, log_sink,
+                                            (FdscHostLogger)logger, environment, loggingOn != fmi2False);
 }
 
 void fmi2FreeInstance(fmi2Component c) { fdsc_instance_free(INSTANCE(c)); }
