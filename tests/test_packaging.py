@@ -106,6 +106,7 @@ def _check_commands(bin_dir: Path, work: Path, env: dict[str, str]) -> None:
         "DrivingSimulator.ssp",
         *(f"{r.name}.fmu" for r in native_build.RECIPES),
         "FuzzyDSCPlatformNative.ssp",
+        *(f"{r.name}.fmu" for r in native_build.RECIPES),  # fmus-fmi3/: the native FMUs as FMI 3.0
     ]
     assert re.fullmatch(r"fdsc_loop-[0-9a-f]{16}\.so", Path(built[-1]).name)  # the compiled stepping loop
     assert all((work / p).resolve().is_relative_to(work.resolve()) for p in built)
