@@ -13,7 +13,7 @@ from cosim.cli import main as fdsc
 from cosim.fmu_info import read_fmu_info
 from cosim.instance import Fmi2Instance, Fmi3Instance, open_instance
 from cosim.master import MasterError, simulate
-from cosim.native_build import build_native_fmus
+from cosim.native_build import RECIPES, build_native_fmu
 from cosim.results import read_csv
 from cosim.scenario import COMPONENTS, paper_system
 from cosim.ssp import build_ssp, load_ssp
@@ -33,7 +33,9 @@ def native_dir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def fmi3_dir(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("fmus_fmi3")
-    build_native_fmus(folder, fmi_version="3.0")
+    for recipe in RECIPES:
+        if recipe.name in STEMS.values():
+            build_native_fmu(recipe, folder, fmi_version="3.0")
     embed_tables(folder / "MotionReference.fmu", reference_tables())
     return folder
 
