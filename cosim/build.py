@@ -40,6 +40,8 @@ from .native_build import build_native_fmus
 from .native_loop import build_library
 from .paths import (
     BUILD_DIR,
+    DRIVING_NATIVE_SSP_NAME,
+    FMI3_SSP_NAME,
     FMU_DIR,
     NATIVE_FMI3_FMU_DIR,
     NATIVE_FMU_DIR,
@@ -289,9 +291,9 @@ def embed_tables(fmu: Path | str, tables: Sequence[Path]) -> Path:
 def build_all(
     dest: Path | str = BUILD_DIR, container: bool = False, tables: Iterable[Path | str] = ()
 ) -> list[Path]:
-    """Build the FMUs into ``dest/fmus``, the SSP archive into ``dest``, the native flavour
-    (``dest/fmus-native``, its SSP; as FMI 3.0 in ``dest/fmus-fmi3``) and, on request, the container FMU; ``tables`` (CSV files) go into the
-    MotionReference FMUs' resources/ beside the SSP sources' tables."""
+    """Build the FMUs into ``dest/fmus``, the SSP archives into ``dest``, the native flavour (``dest/fmus-native``,
+    its SSPs), the native flavour as FMI 3.0 (``dest/fmus-fmi3``, its SSP) and, on request, the container FMU;
+    ``tables`` (CSV files) go into the MotionReference FMUs' resources/ beside the SSP sources' tables."""
     dest = Path(dest)
     carried = reference_tables(tables)
     outputs = build_fmus(dest / "fmus")
@@ -303,10 +305,12 @@ def build_all(
     outputs.extend(build_native_fmus(native_dir))
     embed_tables(native_dir / f"{TABLE_FMU}.fmu", carried)
     outputs.append(build_ssp(dest / NATIVE_SSP_NAME, native_dir))
+    outputs.append(build_driving_ssp(dest / DRIVING_NATIVE_SSP_NAME, native_dir))
     # the native flavour as FMI 3.0: fmus-fmi3/ (its tables embedded too)
     fmi3_dir = dest / NATIVE_FMI3_FMU_DIR.name
     outputs.extend(build_native_fmus(fmi3_dir, fmi_version="3.0"))
     embed_tables(fmi3_dir / f"{TABLE_FMU}.fmu", carried)
+    outputs.append(build_ssp(dest / FMI3_SSP_NAME, fmi3_dir))
     outputs.append(build_library(dest))  # the compiled stepping loop for native systems: native-loop/
     if container:
         outputs.append(build_container(dest / "fmus" / "FuzzyDSCPlatformSystem.fmu", dest / "fmus"))

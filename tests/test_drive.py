@@ -250,7 +250,7 @@ def test_fdsc_build_writes_the_driving_ssp(fmu_dir, tmp_path, monkeypatch, capsy
 
     from cosim import build
 
-    def copy_fmus(dest):
+    def copy_fmus(dest, **_):
         Path(dest).mkdir(parents=True, exist_ok=True)
         return [Path(shutil.copy2(p, dest)) for p in sorted(fmu_dir.glob("*.fmu"))]
 
@@ -262,9 +262,24 @@ def test_fdsc_build_writes_the_driving_ssp(fmu_dir, tmp_path, monkeypatch, capsy
         tmp_path / "FuzzyDSCPlatform.ssp",
         tmp_path / DRIVING_SSP_NAME,
         tmp_path / "FuzzyDSCPlatformNative.ssp",
+        tmp_path / "DrivingSimulatorNative.ssp",
+        tmp_path / "FuzzyDSCPlatformFMI3.ssp",
     ]
     with zipfile.ZipFile(tmp_path / DRIVING_SSP_NAME) as zf:
         for stem in ("VehicleManoeuvre", "MotionCueing", "FuzzyDSCController", "Platform4DOF"):
             assert zf.read(f"resources/{stem}.fmu") == (tmp_path / "fmus" / f"{stem}.fmu").read_bytes()
     assert main(["validate", str(tmp_path / DRIVING_SSP_NAME)]) == 0
     assert capsys.readouterr().out.strip() == f"{tmp_path / DRIVING_SSP_NAME}: 0 problems"
+
+
+def test_the_native_driving_ssp_gives_the_python_flavours_run(archive, tmp_path_factory, tmp_path) -> None:
+    """DrivingSimulatorNative.ssp (what fdsc build writes from fmus-native/) drives the same run bit for bit."""
+    from tests.native_fmu_helpers import build_native
+
+    native = build_driving_ssp(tmp_path / "DrivingSimulatorNative.ssp", build_native(tmp_path_factory))
+    texts = []
+    for ssp, folder in ((archive, "python"), (native, "native")):
+        args = ["drive", "--ssp", str(ssp), "--stop-time", "0.2", "--no-plots", "-q"]
+        assert main([*args, "--output-dir", str(tmp_path / folder)]) == 0
+        texts.append((tmp_path / folder / "drive.csv").read_text())
+    assert texts[0] == texts[1] and len(texts[0].splitlines()) > 100

@@ -106,7 +106,9 @@ def _check_commands(bin_dir: Path, work: Path, env: dict[str, str]) -> None:
         "DrivingSimulator.ssp",
         *(f"{r.name}.fmu" for r in native_build.RECIPES),
         "FuzzyDSCPlatformNative.ssp",
+        "DrivingSimulatorNative.ssp",
         *(f"{r.name}.fmu" for r in native_build.RECIPES),  # fmus-fmi3/: the native FMUs as FMI 3.0
+        "FuzzyDSCPlatformFMI3.ssp",
     ]
     assert re.fullmatch(r"fdsc_loop-[0-9a-f]{16}\.so", Path(built[-1]).name)  # the compiled stepping loop
     assert all((work / p).resolve().is_relative_to(work.resolve()) for p in built)
@@ -121,10 +123,17 @@ def _check_commands(bin_dir: Path, work: Path, env: dict[str, str]) -> None:
         env,
     )
     assert json.loads((work / "n.csv.json").read_text())["statistics"]["compiled"] is True
+    _run(
+        [fdsc, "run", "build/FuzzyDSCPlatformFMI3.ssp", "--stop-time", "0.05", "-q", "-o", "f3.csv"],
+        work,
+        env,
+    )
+    assert (work / "f3.csv").read_text() == (work / "n.csv").read_text()  # FMI 3.0 = FMI 2.0, bit for bit
     paper = _run([fdsc, "paper", "--stop-time", "0.5", "--output-dir", "results", "-q"], work, env)
     assert "Fuzzy-DSC" in paper and (work / "results" / "tracking_errors.png").is_file()
     validated = _run([fdsc, "validate"], work, env)
-    assert validated.count(": 0 problems") == len(RECIPES) + len(native_build.RECIPES) + 3  # FMUs and SSPs
+    # the FMUs of the three folders, the five SSPs
+    assert validated.count(": 0 problems") == len(RECIPES) + 2 * len(native_build.RECIPES) + 5
     info = _run([fdsc, "info", "build/FuzzyDSCPlatform.ssp"], work, env)
     assert "connections (20):" in info
     drive = _run(
