@@ -7,6 +7,11 @@ after the manoeuvre. The perception figures of the issue (braking: f_x RMSE <= 0
 correlation >= 0.6; lane change: yaw correlation >= 0.9, lateral RMSE improved <= 0.85 x classical,
 correlation >= 0.5, delay <= 0.3 s) are measured numbers: they are printed and checked against the issue's
 bounds too (bench/driving_cueing.py reports them with the rest of the benchmarks).
+
+The runs use the native flavour (DrivingSimulatorNative.ssp, what ``fdsc build`` writes from fmus-native/):
+the same numbers bit for bit as the pythonfmu FMUs (tests/test_drive.py compares both through ``fdsc drive``;
+the native cores equal the Python ones in tests/test_native_vehicle.py and tests/test_native_cueing.py), at a
+tenth of the time.
 """
 
 from __future__ import annotations
@@ -18,19 +23,21 @@ from typing import Any
 import pytest
 
 from cosim.cli import main
-from cosim.drive import DRIVING_SSP_NAME, build_driving_ssp
+from cosim.drive import build_driving_ssp
+from cosim.paths import DRIVING_NATIVE_SSP_NAME
+from tests.native_fmu_helpers import build_native
 
-pytestmark = pytest.mark.slow  # six runs of 17-19 simulated seconds through five pythonfmu FMUs
+pytestmark = pytest.mark.slow  # six runs of 17-19 simulated seconds
 
 MANOEUVRES = ("iso3888", "braking", "sine-steer")
 CUEINGS = ("classical", "improved")
 
 
 @pytest.fixture(scope="module")
-def drives(fmu_dir, tmp_path_factory):
+def drives(tmp_path_factory):
     """``fdsc drive`` runs on demand, once each: (manoeuvre, cueing) -> (figures.json, metrics.json)."""
     folder = tmp_path_factory.mktemp("drives")
-    archive = build_driving_ssp(folder / DRIVING_SSP_NAME, fmu_dir)
+    archive = build_driving_ssp(folder / DRIVING_NATIVE_SSP_NAME, build_native(tmp_path_factory))
     done: dict[tuple[str, str], tuple[dict[str, Any], dict[str, Any]]] = {}
 
     def run(manoeuvre: str, cueing: str) -> tuple[dict[str, Any], dict[str, Any]]:
