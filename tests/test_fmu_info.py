@@ -144,6 +144,6 @@ def test_the_instance_class_comes_from_the_fmi_version(fmu_dir, monkeypatch) -> 
     monkeypatch.delitem(instance.INSTANCE_TYPES, "2.0")
     with pytest.raises(
         SystemDefinitionError,
-        match=r"is FMI 2.0, which the master cannot drive \(co-simulation FMUs it drives: none\)",
+        match=r"is FMI 2.0, which the master cannot drive \(co-simulation FMUs it drives: FMI 3.0\)",
     ):
         instance.open_instance(fmu_dir / "MotionReference.fmu", "reference")
