@@ -1,0 +1,335 @@
+"""The FMI 3.0 native FMUs through their raw fmi3 functions (ctypes), beside native_fmu_helpers' FMI 2.0 ones.
+
+:class:`Slave3` has :class:`native_fmu_helpers.NativeSlave`'s interface (the table's type names ``Real``,
+``Integer``, ``Boolean``, ``String``; statuses returned, messages recorded), so that a test drives both
+flavours with the same calls. The FMI 3.0 logger has no varargs: ``(environment, status, category, message)``.
+:func:`as_fmi3` turns an FMI 2.0 message into the words the FMI 3.0 build logs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from fmpy import read_model_description
+from native_fmu_helpers import _BUILT, OK
+
+from cosim.native_build import RECIPES, build_native_fmu
+
+FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+_WORDS = (
+    ("fmi2DeSerializeFMUstate", "fmi3DeserializeFMUState"),
+    ("FMUstate", "FMUState"),
+    ("fmi2Instantiate", "fmi3InstantiateCoSimulation"),
+    ("GUID", "instantiationToken"),
+    ("fmi2GetReal", "fmi3GetFloat64"),
+    ("fmi2SetReal", "fmi3SetFloat64"),
+    ("fmi2GetInteger", "fmi3GetInt32"),
+    ("fmi2SetInteger", "fmi3SetInt32"),
+    ("not a Real variable", "not a Float64 variable"),
+    ("not a Integer variable", "not a Int32 variable"),
+    ("fmi2", "fmi3"),
+)
+
+
+def as_fmi3(message: str) -> str:
+    """An FMI 2.0 flavour's message in the FMI 3.0 flavour's words (function names, type names, token)."""
+    for old, new in _WORDS:
+        message = message.replace(old, new)
+    return message
+
+
+def build_native_fmi3(tmp_path_factory: Any, extra_flags: tuple[str, ...] = ()) -> Path:
+    """Folder with every native FMU as FMI 3.0, built once per session and flag set."""
+    key = ("fmi3", tuple(extra_flags))
+    if key not in _BUILT:
+        dest = tmp_path_factory.mktemp("fmus_fmi3")
+        with ThreadPoolExecutor(max_workers=2) as pool:  # gcc runs in subprocesses: two at a time
+            list(pool.map(lambda r: build_native_fmu(r, dest, extra_flags, fmi_version="3.0"), RECIPES))
+        _BUILT[key] = dest
+    return _BUILT[key]
+
+
+LOGGER3 = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
+
+_p, _int, _double, _size, _bool = (
+    ctypes.c_void_p,
+    ctypes.c_int,
+    ctypes.c_double,
+    ctypes.c_size_t,
+    ctypes.c_bool,
+)
+_vrs = ctypes.POINTER(ctypes.c_uint)
+_ptr = ctypes.POINTER
+SIGNATURES: dict[str, tuple[Any, list[Any]]] = {
+    "fmi3GetVersion": (ctypes.c_char_p, []),
+    "fmi3SetDebugLogging": (_int, [_p, _bool, _size, _ptr(ctypes.c_char_p)]),
+    "fmi3InstantiateCoSimulation": (
+        _p,
+        [
+            ctypes.c_char_p,
+            ctypes.c_char_p,
+            ctypes.c_char_p,
+            _bool,
+            _bool,
+            _bool,
+            _bool,
+            _vrs,
+            _size,
+            _p,
+            LOGGER3,
+            _p,
+        ],
+    ),
+    "fmi3InstantiateModelExchange": (
+        _p,
+        [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_char_p, _bool, _bool, _p, LOGGER3],
+    ),
+    "fmi3InstantiateScheduledExecution": (
+        _p,
+        [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_char_p, _bool, _bool, _p, LOGGER3, _p, _p, _p],
+    ),
+    "fmi3FreeInstance": (None, [_p]),
+    "fmi3EnterInitializationMode": (_int, [_p, _bool, _double, _double, _bool, _double]),
+    "fmi3ExitInitializationMode": (_int, [_p]),
+    "fmi3Terminate": (_int, [_p]),
+    "fmi3Reset": (_int, [_p]),
+    "fmi3DoStep": (_int, [_p, _double, _double, _bool, _ptr(_bool), _ptr(_bool), _ptr(_bool), _ptr(_double)]),
+    "fmi3GetFloat64": (_int, [_p, _vrs, _size, _ptr(_double), _size]),
+    "fmi3SetFloat64": (_int, [_p, _vrs, _size, _ptr(_double), _size]),
+    "fmi3GetInt32": (_int, [_p, _vrs, _size, _ptr(ctypes.c_int32), _size]),
+    "fmi3SetInt32": (_int, [_p, _vrs, _size, _ptr(ctypes.c_int32), _size]),
+    "fmi3GetBoolean": (_int, [_p, _vrs, _size, _ptr(_bool), _size]),
+    "fmi3SetBoolean": (_int, [_p, _vrs, _size, _ptr(_bool), _size]),
+    "fmi3GetString": (_int, [_p, _vrs, _size, _ptr(ctypes.c_char_p), _size]),
+    "fmi3SetString": (_int, [_p, _vrs, _size, _ptr(ctypes.c_char_p), _size]),
+    "fmi3GetFMUState": (_int, [_p, _ptr(_p)]),
+    "fmi3SetFMUState": (_int, [_p, _p]),
+    "fmi3FreeFMUState": (_int, [_p, _ptr(_p)]),
+    "fmi3SerializedFMUStateSize": (_int, [_p, _p, _ptr(_size)]),
+    "fmi3SerializeFMUState": (_int, [_p, _p, ctypes.c_char_p, _size]),
+    "fmi3DeserializeFMUState": (_int, [_p, ctypes.c_char_p, _size, _ptr(_p)]),
+}
+UNSUPPORTED = (
+    "fmi3EnterEventMode",
+    "fmi3EnterConfigurationMode",
+    "fmi3ExitConfigurationMode",
+    "fmi3EvaluateDiscreteStates",
+    "fmi3EnterContinuousTimeMode",
+    "fmi3EnterStepMode",
+)
+"""Functions of one argument (the instance) that the FMU refuses."""
+
+
+class Library3:
+    """An extracted FMI 3.0 FMU and its shared library with typed fmi3 functions."""
+
+    def __init__(self, fmu: Path) -> None:
+        """``fmu``: an .fmu archive (extracted into a temporary folder) or an extracted FMU folder."""
+        self.fmu = Path(fmu)
+        self.md = read_model_description(str(fmu))
+        assert self.md.fmiVersion == "3.0"
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.owned = not self.fmu.is_dir()
+        if self.owned:
+            self.dir = Path(tempfile.mkdtemp(prefix=f"fmi3_{self.md.modelName}_"))
+            with zipfile.ZipFile(fmu) as archive:
+                archive.extractall(self.dir)
+        else:
+            self.dir = self.fmu
+        identifier = self.md.coSimulation.modelIdentifier
+        self.path = self.dir / "binaries" / "x86_64-linux" / f"{identifier}.so"
+        self.dll = ctypes.CDLL(str(self.path))
+        self.functions: dict[str, Any] = {}
+        for name, (restype, argtypes) in SIGNATURES.items():
+            function = getattr(self.dll, name)
+            function.restype = restype
+            function.argtypes = argtypes
+            self.functions[name] = function
+        for name in UNSUPPORTED:
+            function = getattr(self.dll, name)
+            function.restype, function.argtypes = _int, [_p]
+            self.functions[name] = function
+
+    @property
+    def token(self) -> str:
+        return self.md.instantiationToken
+
+    def close(self) -> None:
+        if self.owned:
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+
+class Slave3:
+    """One instance of an FMI 3.0 co-simulation FMU, statuses returned, messages recorded."""
+
+    def __init__(
+        self,
+        library: Library3,
+        name: str = "instance",
+        start: dict[str, Any] | None = None,
+        initialize: bool = True,
+        start_time: float = 0.0,
+        token: str | None = None,
+        logging_on: bool = True,
+        event_mode: bool = False,
+    ) -> None:
+        self.lib = library
+        self.f = library.functions
+        self.vars = library.vars
+        self.messages: list[tuple[int, str]] = []
+        self._logger = LOGGER3(self._log)
+        resources = str(library.dir / "resources") + "/"
+        self.c = self.f["fmi3InstantiateCoSimulation"](
+            name.encode(),
+            (token if token is not None else library.token).encode(),
+            resources.encode(),
+            False,
+            logging_on,
+            event_mode,
+            False,
+            None,
+            0,
+            None,
+            self._logger,
+            None,
+        )
+        self.t = start_time
+        self.statuses: list[int] = []
+        self.last_successful_time = float("nan")
+        if self.c and start:
+            self.statuses.append(self.set(**start))
+        if self.c and initialize:
+            self.statuses += [self.enter(start_time), self.exit()]
+
+    def _log(self, env: Any, status: int, category: bytes, message: bytes) -> None:
+        self.messages.append((status, (message or b"").decode("utf-8", "replace")))
+
+    def errors(self) -> str:
+        """All messages logged with status error or worse, joined."""
+        return " | ".join(m for s, m in self.messages if s >= 3)
+
+    def last(self) -> tuple[int, str]:
+        return self.messages[-1] if self.messages else (-1, "")
+
+    def vr(self, name: str) -> int:
+        return self.vars[name].valueReference
+
+    def call(self, name: str, *args: Any) -> int:
+        return self.f[name](self.c, *args)
+
+    # ---------------------------------------------------------------- values
+    def set(self, **values: Any) -> int:
+        """Set variables by name (one call per variable); the worst status."""
+        worst = 0
+        for name, value in values.items():
+            variable = self.vars[name]
+            kind = {v: k for k, v in FMI3_TYPES.items()}[variable.type]
+            worst = max(worst, self.set_vr(kind, [variable.valueReference], [value]))
+        return worst
+
+    def set_vr(self, kind: str, vrs: list[int], values: list[Any]) -> int:
+        n = len(vrs)
+        refs = (ctypes.c_uint * n)(*vrs)
+        if kind == "Real":
+            return self.f["fmi3SetFloat64"](self.c, refs, n, (ctypes.c_double * n)(*values), n)
+        if kind == "Integer":
+            return self.f["fmi3SetInt32"](self.c, refs, n, (ctypes.c_int32 * n)(*[int(v) for v in values]), n)
+        if kind == "Boolean":
+            return self.f["fmi3SetBoolean"](
+                self.c, refs, n, (ctypes.c_bool * n)(*[bool(v) for v in values]), n
+            )
+        strings = (ctypes.c_char_p * n)(*[None if v is None else str(v).encode() for v in values])
+        return self.f["fmi3SetString"](self.c, refs, n, strings, n)
+
+    def get_vr(self, kind: str, vrs: list[int]) -> tuple[int, list[Any]]:
+        n = len(vrs)
+        refs = (ctypes.c_uint * n)(*vrs)
+        arrays = {"Real": ctypes.c_double, "Integer": ctypes.c_int32, "Boolean": ctypes.c_bool}
+        out = (arrays.get(kind, ctypes.c_char_p) * n)()
+        status = self.f[f"fmi3Get{FMI3_TYPES[kind]}"](self.c, refs, n, out, n)
+        values = list(out)
+        if kind == "String":
+            values = [v.decode() if v is not None else None for v in values]
+        return status, values
+
+    def get(self, *names: str) -> list[Any]:
+        """Values by name (statuses ignored: see get_vr)."""
+        kinds = {v: k for k, v in FMI3_TYPES.items()}
+        return [self.get_vr(kinds[self.vars[n].type], [self.vr(n)])[1][0] for n in names]
+
+    def reals(self, vrs: list[int]) -> list[float]:
+        return self.get_vr("Real", vrs)[1]
+
+    # ---------------------------------------------------------------- life cycle
+    def enter(self, start_time: float = 0.0) -> int:
+        self.t = start_time
+        return self.f["fmi3EnterInitializationMode"](self.c, False, 0.0, start_time, False, 0.0)
+
+    def exit(self) -> int:
+        return self.f["fmi3ExitInitializationMode"](self.c)
+
+    def initialize(self, start_time: float = 0.0) -> list[int]:
+        return [self.enter(start_time), self.exit()]
+
+    def step(self, dt: float = 1e-3, at: float | None = None) -> int:
+        """doStep from the current time (or ``at``); the time advances only on fmi3OK."""
+        flags = [ctypes.c_bool(True) for _ in range(3)]
+        last = ctypes.c_double(float("nan"))
+        status = self.f["fmi3DoStep"](
+            self.c,
+            self.t if at is None else at,
+            dt,
+            True,
+            *(ctypes.byref(f) for f in flags),
+            ctypes.byref(last),
+        )
+        assert not any(f.value for f in flags), "no events, no end, no early return"
+        self.last_successful_time = last.value
+        if status == OK:
+            self.t = (self.t if at is None else at) + dt
+        return status
+
+    def reset(self) -> int:
+        self.t = 0.0
+        return self.f["fmi3Reset"](self.c)
+
+    # ---------------------------------------------------------------- state
+    def get_state(self) -> Any:
+        state = ctypes.c_void_p()
+        assert self.f["fmi3GetFMUState"](self.c, ctypes.byref(state)) == OK
+        return state
+
+    def set_state(self, state: Any) -> int:
+        return self.f["fmi3SetFMUState"](self.c, state)
+
+    def free_state(self, state: Any) -> int:
+        return self.f["fmi3FreeFMUState"](self.c, ctypes.byref(state))
+
+    def serialize(self, state: Any) -> bytes:
+        size = ctypes.c_size_t()
+        assert self.f["fmi3SerializedFMUStateSize"](self.c, state, ctypes.byref(size)) == OK
+        buffer = ctypes.create_string_buffer(size.value)
+        assert self.f["fmi3SerializeFMUState"](self.c, state, buffer, size.value) == OK
+        return buffer.raw
+
+    def deserialize(self, blob: bytes) -> tuple[int, Any]:
+        state = ctypes.c_void_p()
+        status = self.f["fmi3DeserializeFMUState"](self.c, blob, len(blob), ctypes.byref(state))
+        return status, state
+
+    def close(self) -> None:
+        if self.c:
+            self.f["fmi3FreeInstance"](self.c)
+            self.c = None
+
+    def __enter__(self) -> Slave3:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
