@@ -206,8 +206,12 @@ def test_fmpy_simulates_fmi3_equal_to_fmi2_bit_for_bit(fmi3_dir, fmi2_dir, fmu) 
     assert moving or fmu == "MotionCueing", "some output moves"
 
 
-def _loop(directory: Path, fmi_version: str, steps: int = 1500, dt: float = 1e-3) -> np.ndarray:
-    """The paper's loop stepped by hand with fmpy's FMU2Slave/FMU3Slave, Gauss-Seidel in the SSD's order."""
+def _loop(
+    directory: Path, fmi_version: str, steps: int = 1500, dt: float = 1e-3, jacobi: bool = False
+) -> np.ndarray:
+    """The paper's loop stepped by hand with fmpy's FMU2Slave/FMU3Slave: Gauss-Seidel in the SSD's order, or
+    Jacobi (every input from the values before the step). Rows: plant l1, l2, l3, gamma, dl1, controller F1,
+    reference pz_ref at t = 0 and after every step."""
     from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
     from fmpy.fmi3 import FMU3Slave
@@ -254,8 +258,11 @@ def _loop(directory: Path, fmi_version: str, steps: int = 1500, dt: float = 1e-3
             rows.append([get[n]([vrs[n][v]])[0] for n, v in record])
             if k == steps:
                 break
+            if jacobi:
+                transfer(None)
             for name in order:
-                transfer(name)
+                if not jacobi:
+                    transfer(name)
                 slaves[name].doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
     finally:
         for s in slaves.values():
@@ -600,3 +607,72 @@ def test_c_host_is_clean_under_valgrind_memcheck(host3, libs, tmp_path) -> None:
     assert done.returncode == 0, done.stderr[-3000:]
     assert "ERROR SUMMARY: 0 errors" in done.stderr
     assert "definitely lost: 0" in done.stderr or "All heap blocks were freed" in done.stderr
+
+
+# ---------------------------------------------------------------------------------------------- Ecos, libcosim
+def _ecos(directory: Path, steps: int, step: float) -> np.ndarray:
+    """The paper's loop as an Ecos simulation structure (Jacobi), the plant's legs after every step."""
+    from ecospy import EcosSimulation
+    from ecospy.EcosSimulationStructure import EcosSimulationStructure
+
+    from cosim.scenario import COMPONENTS
+
+    structure = EcosSimulationStructure()
+    for instance, stem in COMPONENTS:
+        structure.add_model(instance, str(directory / f"{stem}.fmu"))
+    for source, target in CONNECTIONS:
+        structure.make_real_connection(source.replace(".", "::"), target.replace(".", "::"))
+    sim = EcosSimulation(structure=structure, step_size=step)
+    try:
+        sim.init()
+        rows = np.empty((steps, 4))
+        for k in range(steps):
+            sim.step(1)
+            rows[k] = [sim.get_real(f"plant::{v}") for v in ("l1", "l2", "l3", "gamma")]
+        sim.terminate()
+    finally:
+        sim.free()
+    return rows
+
+
+@pytest.mark.outside_tool
+def test_ecos_runs_the_fmi3_loop_as_the_fmi2_one(fmi3_dir, fmi2_dir) -> None:
+    """Ecos (fmi4c) loads the FMI 3.0 FMUs; its Jacobi loop equals its FMI 2.0 run bit for bit and our
+    master's ``--coupling jacobi`` to 1e-12 m. (fmi4c prints 'Function "fmi3GetVersion" is not provided by
+    this FMU.' while loading each FMU, from its placeholder table: the FMU exports fmi3GetVersion.)"""
+    try:
+        import ecospy  # noqa: F401
+    except ImportError as exc:
+        pytest.skip(f"ecospy is not installed ({exc}): pip install ecospy")
+    except OSError as exc:  # libecosc.so needs Debian's libtbb12
+        pytest.skip(f"ecospy's library cannot be loaded ({exc}): apt-get install libtbb12")
+    from cosim.master import simulate
+    from cosim.scenario import paper_system
+
+    step, stop = 1e-3, 2.0
+    n = int(round(stop / step))
+    three, two = _ecos(fmi3_dir, n, step), _ecos(fmi2_dir, n, step)
+    assert np.array_equal(three, two)
+    ours = simulate(paper_system(fmi2_dir), stop_time=stop, step=step, coupling="jacobi")
+    jacobi = np.column_stack([ours[f"plant.{v}"] for v in ("l1", "l2", "l3", "gamma")])[1:]
+    worst = float(np.max(np.abs(three - jacobi)))
+    print(
+        f"Ecos on the FMI 3.0 FMUs vs fdsc jacobi (FMI 2.0 native), {stop} s: max |legs diff| = {worst:.3g}"
+    )
+    assert worst <= 1e-12 and np.ptp(three[:, 0]) > 1e-3
+
+
+@pytest.mark.outside_tool
+def test_libcosim_refuses_fmi3(fmi3_dir) -> None:
+    """libcosim 0.11 (libcosimpy 0.0.6) is FMI 1/2 only: the slave is not created (a NULL slave, which
+    CosimExecution.add_local_slave would dereference: the process crashes), with this last error."""
+    pytest.importorskip("libcosimpy")
+    from libcosimpy._internal import get_last_error_message
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.WARNING)
+    path = fmi3_dir / "Platform4DOF.fmu"
+    slave = CosimLocalSlave(fmu_path=str(path), instance_name="plant")
+    assert not bool(slave._CosimLocalSlave__ptr)  # type: ignore[attr-defined]
+    assert get_last_error_message() == f"Unsupported feature: Unsupported FMI version for FMU '{path}'"
