@@ -429,6 +429,41 @@ def test_unsupported_functions_and_arrays_answer_error_with_a_message(libs) -> N
         )
 
 
+def test_int32_boolean_and_string_values_round_trip_as_in_fmi2(libs, libs2) -> None:
+    with Slave3(libs["FuzzyDSCController"], initialize=False) as three:
+        use_fuzzy = three.vr("use_fuzzy")
+        assert three.get_vr("Boolean", [use_fuzzy] * 70) == (OK, [True] * 70)  # more than one chunk of 64
+        assert three.set_vr("Boolean", [use_fuzzy], [False]) == OK and three.get("use_fuzzy") == [False]
+        assert three.set_vr("Boolean", [use_fuzzy] * 3, [True, False, True]) == OK and three.get(
+            "use_fuzzy"
+        ) == [True]
+        refs = (ctypes.c_uint * 1)(use_fuzzy)
+        assert three.call("fmi3GetBoolean", refs, 1, None, 1) == ERROR
+        assert three.last()[1] == "fmi3GetBoolean: the value reference or value array is NULL"
+        assert three.call("fmi3SetBoolean", None, 1, None, 1) == ERROR
+        assert three.last()[1] == "fmi3SetBoolean: the value reference or value array is NULL"
+        assert three.set_vr("Boolean", [three.vr("F1")], [True]) == ERROR
+        expected = f"value reference {three.vr('F1')} is not a Boolean variable of FuzzyDSCController"
+        assert three.last()[1] == expected
+    with (
+        Slave3(libs["MotionReference"], initialize=False) as three,
+        NativeSlave(libs2["MotionReference"], initialize=False) as two,
+    ):
+        for s in (three, two):
+            s.statuses = [
+                s.set(profile=1, table_file="x.csv"),
+                s.set_vr("String", [s.vr("table_file")], [None]),
+            ]
+            s.values = s.get("profile", "table_file")
+            s.statuses += s.initialize() + [s.set(profile=2), s.set(table_file="y.csv")]
+        assert (
+            three.statuses == [OK, ERROR, OK, OK, ERROR, ERROR]
+            and three.statuses == two.statuses[:2] + two.statuses[3:]
+        )
+        assert three.values == two.values == [1, "x.csv"]
+        assert three.messages == [(s, as_fmi3(m)) for s, m in two.messages]
+
+
 # ---------------------------------------------------------------------------------------------- state
 def _drive(s, steps: int) -> list[list[float]]:
     rows = []
