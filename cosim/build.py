@@ -290,8 +290,8 @@ def build_all(
     dest: Path | str = BUILD_DIR, container: bool = False, tables: Iterable[Path | str] = ()
 ) -> list[Path]:
     """Build the FMUs into ``dest/fmus``, the SSP archive into ``dest``, the native flavour
-    (``dest/fmus-native``, its SSP; as FMI 3.0 in ``dest/fmus-fmi3``) and, on request, the container FMU; ``tables`` (CSV files) go into the
-    MotionReference FMUs' resources/ beside the SSP sources' tables."""
+    (``dest/fmus-native``, its SSP; as FMI 3.0 in ``dest/fmus-fmi3``) and, on request, the container FMU;
+    ``tables`` (CSV files) go into the MotionReference FMUs' resources/ beside the SSP sources' tables."""
     dest = Path(dest)
     carried = reference_tables(tables)
     outputs = build_fmus(dest / "fmus")
