@@ -8,6 +8,7 @@ from __future__ import annotations
 import ctypes
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -22,6 +23,7 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 from native_fmi3_helpers import LOGGER3, UNSUPPORTED, Library3, Slave3, as_fmi3, build_native_fmi3
 from native_fmu_helpers import DISCARD, ERROR, OK, Library, NativeSlave, build_native
+from native_helpers import SANITIZE
 from test_reliability import CONTROLLER_INVALID, PLANT_INVALID, REFERENCE_INVALID
 
 from cosim.native_build import RECIPES
@@ -34,9 +36,13 @@ HOST_SOURCE = Path(__file__).parent / "c_host" / "native_host3.c"
 HEADERS = Path(fmpy.__file__).parent / "c-code"
 
 
+SANITIZED = os.environ.get("FDSC_FMI3_SANITIZED") == "1"
+"""Set by test_the_misuse_tests_pass_under_sanitizers: build the FMI 3.0 FMUs with ASan and UBSan."""
+
+
 @pytest.fixture(scope="module")
 def fmi3_dir(tmp_path_factory) -> Path:
-    return build_native_fmi3(tmp_path_factory)
+    return build_native_fmi3(tmp_path_factory, SANITIZE if SANITIZED else ())
 
 
 @pytest.fixture(scope="module")
@@ -711,3 +717,48 @@ def test_libcosim_refuses_fmi3(fmi3_dir) -> None:
     slave = CosimLocalSlave(fmu_path=str(path), instance_name="plant")
     assert not bool(slave._CosimLocalSlave__ptr)  # type: ignore[attr-defined]
     assert get_last_error_message() == f"Unsupported feature: Unsupported FMI version for FMU '{path}'"
+
+
+@pytest.mark.slow
+@pytest.mark.outside_tool
+def test_the_misuse_and_state_tests_pass_under_sanitizers() -> None:
+    """This file's misuse, value and state tests again on FMI 3.0 FMUs built with AddressSanitizer and
+    UndefinedBehaviorSanitizer (libasan preloaded into a child pytest; any report aborts it)."""
+    if SANITIZED:
+        pytest.skip("already the sanitized run")
+    runtime = subprocess.run(
+        ["gcc", "-print-file-name=libasan.so"], capture_output=True, text=True
+    ).stdout.strip()
+    if not os.path.isabs(runtime) or not os.path.exists(runtime):
+        pytest.skip(f"gcc has no AddressSanitizer runtime ({runtime!r})")
+    env = {
+        **os.environ,
+        "FDSC_FMI3_SANITIZED": "1",
+        "LD_PRELOAD": runtime,
+        "ASAN_OPTIONS": "detect_leaks=0:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1",
+        "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1",
+    }
+    selection = "misuse or invalid or non_finite or instantiation or unsupported or round_trip or state"
+    selection += " or sanitizers_are_compiled_in"
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", __file__, "-k", selection]
+    done = subprocess.run(
+        [*command, "-m", "not slow and not outside_tool"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
+    report = done.stdout[-4000:] + done.stderr[-4000:]
+    assert done.returncode == 0, report
+    assert "AddressSanitizer" not in report and "runtime error:" not in report, report
+    passed = re.search(r"(\d+) passed", done.stdout)
+    assert passed and int(passed.group(1)) >= 20 and " failed" not in done.stdout, report
+    print(f"sanitized FMI 3.0 FMUs: {passed.group(0)}")
+
+
+def test_the_sanitizers_are_compiled_in(libs) -> None:
+    """Only in the sanitized run (the child of the test above): its FMUs carry ASan and UBSan."""
+    if not SANITIZED:
+        pytest.skip("only in the sanitized run")
+    binary = libs["Platform4DOF"].path.read_bytes()
+    assert b"__asan_report" in binary and b"__ubsan_handle" in binary
