@@ -16,11 +16,14 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from fmpy import read_model_description
+import numpy as np
+from fmpy import read_model_description, simulate_fmu
 from native_fmu_helpers import _BUILT, OK
 
 from cosim.native_build import RECIPES, build_native_fmu
+from cosim.scenario import CONNECTIONS
 
+INSTANCES = {"reference": "MotionReference", "controller": "FuzzyDSCController", "plant": "Platform4DOF"}
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 _WORDS = (
     ("fmi2DeSerializeFMUstate", "fmi3DeserializeFMUState"),
@@ -333,3 +336,92 @@ class Slave3:
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+# ---------------------------------------------------------------------------------------------- runs
+def simulate_for_comparison(path: Path, fmu: str) -> np.ndarray:
+    """fmpy.simulate_fmu of one FMU for 1 s at 1 ms, with inputs or start values that move its outputs."""
+    options: dict = {"stop_time": 1.0, "step_size": 1e-3, "output_interval": 1e-3}
+    if fmu == "Platform4DOF":
+        from fmpy.util import read_csv
+
+        from plant_fmu.reference_result import INPUT_FILE, START_VALUES
+
+        options.update(input=read_csv(str(INPUT_FILE)), start_values=START_VALUES)
+    elif fmu == "MotionReference":
+        options.update(start_values={"pz_amplitude": 0.1, "pz_frequency": 2.0, "ramp_time": 0.1})
+    elif fmu == "FuzzyDSCController":
+        t = np.linspace(0.0, 1.0, 101)
+        signal = np.array(
+            list(zip(t, 0.5 + 0.01 * np.sin(7 * t), 0.07 * np.cos(7 * t))),
+            dtype=[("time", float), ("l1", float), ("dl1", float)],
+        )
+        options.update(start_values={"use_fuzzy": False, "k1": 9.0}, input=signal)
+    return simulate_fmu(str(path), **options)
+
+
+def fmpy_loop(
+    directory: Path, fmi_version: str, steps: int = 1500, dt: float = 1e-3, jacobi: bool = False
+) -> np.ndarray:
+    """The paper's loop stepped by hand with fmpy's FMU2Slave/FMU3Slave: Gauss-Seidel in the SSD's order, or
+    Jacobi (every input from the values before the step). Rows: plant l1, l2, l3, gamma, dl1, controller F1,
+    reference pz_ref at t = 0 and after every step."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+
+    order = ("reference", "controller", "plant")
+    slaves, vrs, unzipped = {}, {}, []
+    for name in order:
+        path = str(directory / f"{INSTANCES[name]}.fmu")
+        md = read_model_description(path)
+        folder = extract(path)
+        unzipped.append(folder)
+        vrs[name] = {v.name: v.valueReference for v in md.modelVariables}
+        if fmi_version == "3.0":
+            s = FMU3Slave(guid=md.instantiationToken, unzipDirectory=folder, modelIdentifier=INSTANCES[name])
+            s.instantiate()
+            s.enterInitializationMode(startTime=0.0)
+        else:
+            s = FMU2Slave(
+                guid=md.guid, unzipDirectory=folder, modelIdentifier=INSTANCES[name], instanceName=name
+            )
+            s.instantiate()
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
+        slaves[name] = s
+    get = {n: (s.getFloat64 if fmi_version == "3.0" else s.getReal) for n, s in slaves.items()}
+    put = {n: (s.setFloat64 if fmi_version == "3.0" else s.setReal) for n, s in slaves.items()}
+    links = [(*a.split("."), *b.split(".")) for a, b in CONNECTIONS]
+
+    def transfer(target: str | None) -> None:
+        for a, va, b, vb in links:
+            if target is None or b == target:
+                put[b]([vrs[b][vb]], get[a]([vrs[a][va]]))
+
+    transfer(None)
+    for s in slaves.values():
+        s.exitInitializationMode()
+    record = [("plant", v) for v in ("l1", "l2", "l3", "gamma", "dl1")] + [
+        ("controller", "F1"),
+        ("reference", "pz_ref"),
+    ]
+    rows = []
+    try:
+        for k in range(steps + 1):
+            rows.append([get[n]([vrs[n][v]])[0] for n, v in record])
+            if k == steps:
+                break
+            if jacobi:
+                transfer(None)
+            for name in order:
+                if not jacobi:
+                    transfer(name)
+                slaves[name].doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
+    finally:
+        for s in slaves.values():
+            s.terminate()
+            s.freeInstance()
+        for folder in unzipped:
+            shutil.rmtree(folder, ignore_errors=True)
+    return np.array(rows)

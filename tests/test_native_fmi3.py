@@ -1,6 +1,7 @@
 """The native FMUs as FMI 3.0 (fmi3Functions.c over the same instance): interface, results equal to the FMI
 2.0 build bit for bit, misuse refused with the FMI 2.0 flavour's messages (in FMI 3.0's words), FMU state,
-a rebuild by ``fmpy compile``, a plain C host under valgrind, and what Ecos and libcosim make of them.
+and the same tests under sanitizers. Other hosts (fmpy compile, a C host, valgrind, Ecos, libcosim):
+test_native_fmi3_hosts.py.
 """
 
 from __future__ import annotations
@@ -19,20 +20,26 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import read_model_description
 from fmpy.validation import validate_fmu
-from native_fmi3_helpers import LOGGER3, UNSUPPORTED, Library3, Slave3, as_fmi3, build_native_fmi3
+from native_fmi3_helpers import (
+    LOGGER3,
+    UNSUPPORTED,
+    Library3,
+    Slave3,
+    as_fmi3,
+    build_native_fmi3,
+    fmpy_loop,
+    simulate_for_comparison,
+)
 from native_fmu_helpers import DISCARD, ERROR, OK, Library, NativeSlave, build_native
 from native_helpers import SANITIZE
 from test_reliability import CONTROLLER_INVALID, PLANT_INVALID, REFERENCE_INVALID
 
 from cosim.native_build import RECIPES
-from cosim.scenario import CONNECTIONS
 
 ALL = tuple(r.name for r in RECIPES)
 LOOP = ("MotionReference", "FuzzyDSCController", "Platform4DOF")
-INSTANCES = {"reference": "MotionReference", "controller": "FuzzyDSCController", "plant": "Platform4DOF"}
-HOST_SOURCE = Path(__file__).parent / "c_host" / "native_host3.c"
 HEADERS = Path(fmpy.__file__).parent / "c-code"
 
 
@@ -180,31 +187,10 @@ def test_the_fmi3_layer_compiles_without_warnings(tmp_path) -> None:
         assert done.returncode == 0 and not done.stderr, done.stderr
 
 
-# ---------------------------------------------------------------------------------------------- results
-def _simulate(path: Path, fmu: str) -> np.ndarray:
-    options: dict = {"stop_time": 1.0, "step_size": 1e-3, "output_interval": 1e-3}
-    if fmu == "Platform4DOF":
-        from fmpy.util import read_csv
-
-        from plant_fmu.reference_result import INPUT_FILE, START_VALUES
-
-        options.update(input=read_csv(str(INPUT_FILE)), start_values=START_VALUES)
-    elif fmu == "MotionReference":
-        options.update(start_values={"pz_amplitude": 0.1, "pz_frequency": 2.0, "ramp_time": 0.1})
-    elif fmu == "FuzzyDSCController":
-        t = np.linspace(0.0, 1.0, 101)
-        signal = np.array(
-            list(zip(t, 0.5 + 0.01 * np.sin(7 * t), 0.07 * np.cos(7 * t))),
-            dtype=[("time", float), ("l1", float), ("dl1", float)],
-        )
-        options.update(start_values={"use_fuzzy": False, "k1": 9.0}, input=signal)
-    return simulate_fmu(str(path), **options)
-
-
 @pytest.mark.parametrize("fmu", ALL)
 def test_fmpy_simulates_fmi3_equal_to_fmi2_bit_for_bit(fmi3_dir, fmi2_dir, fmu) -> None:
-    three = _simulate(fmi3_dir / f"{fmu}.fmu", fmu)
-    two = _simulate(fmi2_dir / f"{fmu}.fmu", fmu)
+    three = simulate_for_comparison(fmi3_dir / f"{fmu}.fmu", fmu)
+    two = simulate_for_comparison(fmi2_dir / f"{fmu}.fmu", fmu)
     assert three.dtype.names == two.dtype.names and len(three) == len(two) == 1001
     for name in two.dtype.names:
         assert np.array_equal(three[name], two[name]), name
@@ -212,75 +198,8 @@ def test_fmpy_simulates_fmi3_equal_to_fmi2_bit_for_bit(fmi3_dir, fmi2_dir, fmu) 
     assert moving or fmu == "MotionCueing", "some output moves"
 
 
-def _loop(
-    directory: Path, fmi_version: str, steps: int = 1500, dt: float = 1e-3, jacobi: bool = False
-) -> np.ndarray:
-    """The paper's loop stepped by hand with fmpy's FMU2Slave/FMU3Slave: Gauss-Seidel in the SSD's order, or
-    Jacobi (every input from the values before the step). Rows: plant l1, l2, l3, gamma, dl1, controller F1,
-    reference pz_ref at t = 0 and after every step."""
-    from fmpy import extract
-    from fmpy.fmi2 import FMU2Slave
-    from fmpy.fmi3 import FMU3Slave
-
-    order = ("reference", "controller", "plant")
-    slaves, vrs, unzipped = {}, {}, []
-    for name in order:
-        path = str(directory / f"{INSTANCES[name]}.fmu")
-        md = read_model_description(path)
-        folder = extract(path)
-        unzipped.append(folder)
-        vrs[name] = {v.name: v.valueReference for v in md.modelVariables}
-        if fmi_version == "3.0":
-            s = FMU3Slave(guid=md.instantiationToken, unzipDirectory=folder, modelIdentifier=INSTANCES[name])
-            s.instantiate()
-            s.enterInitializationMode(startTime=0.0)
-        else:
-            s = FMU2Slave(
-                guid=md.guid, unzipDirectory=folder, modelIdentifier=INSTANCES[name], instanceName=name
-            )
-            s.instantiate()
-            s.setupExperiment(startTime=0.0)
-            s.enterInitializationMode()
-        slaves[name] = s
-    get = {n: (s.getFloat64 if fmi_version == "3.0" else s.getReal) for n, s in slaves.items()}
-    put = {n: (s.setFloat64 if fmi_version == "3.0" else s.setReal) for n, s in slaves.items()}
-    links = [(*a.split("."), *b.split(".")) for a, b in CONNECTIONS]
-
-    def transfer(target: str | None) -> None:
-        for a, va, b, vb in links:
-            if target is None or b == target:
-                put[b]([vrs[b][vb]], get[a]([vrs[a][va]]))
-
-    transfer(None)
-    for s in slaves.values():
-        s.exitInitializationMode()
-    record = [("plant", v) for v in ("l1", "l2", "l3", "gamma", "dl1")] + [
-        ("controller", "F1"),
-        ("reference", "pz_ref"),
-    ]
-    rows = []
-    try:
-        for k in range(steps + 1):
-            rows.append([get[n]([vrs[n][v]])[0] for n, v in record])
-            if k == steps:
-                break
-            if jacobi:
-                transfer(None)
-            for name in order:
-                if not jacobi:
-                    transfer(name)
-                slaves[name].doStep(currentCommunicationPoint=k * dt, communicationStepSize=dt)
-    finally:
-        for s in slaves.values():
-            s.terminate()
-            s.freeInstance()
-        for folder in unzipped:
-            shutil.rmtree(folder, ignore_errors=True)
-    return np.array(rows)
-
-
 def test_closed_loop_in_fmi3_equals_the_fmi2_loop_bit_for_bit(fmi3_dir, fmi2_dir) -> None:
-    three, two = _loop(fmi3_dir, "3.0"), _loop(fmi2_dir, "2.0")
+    three, two = fmpy_loop(fmi3_dir, "3.0"), fmpy_loop(fmi2_dir, "2.0")
     assert three.shape == two.shape == (1501, 7)
     assert np.array_equal(three, two)
     assert np.ptp(three[:, 0]) > 1e-3 and np.max(np.abs(three[:, 0] - 0.5)) < 0.1
@@ -541,182 +460,6 @@ def test_damaged_or_foreign_states_are_refused_as_in_fmi2(libs, libs2) -> None:
         assert controller.last()[1] == "fmi3DeserializeFMUState: the state does not belong to this FMU"
         two_blob = plant2.serialize(plant2.get_state())  # an FMI 2.0 build's state is another FMU's
         assert plant.deserialize(two_blob)[0] == ERROR and "does not belong to this FMU" in plant.last()[1]
-
-
-# ---------------------------------------------------------------------------------------------- fmpy compile
-@pytest.mark.slow
-@pytest.mark.outside_tool
-def test_fmpy_compile_rebuilds_the_same_trajectories_from_the_sources(fmi3_dir, tmp_path) -> None:
-    """Strip binaries/, rebuild with fmpy.build (CMake, buildDescription.xml), simulate: bit-identical.
-
-    fmpy's CMake build ignores the build description's ``Library name="m"``: the rebuilt library does not
-    link libm (a Python host has it loaded; a bare C host that does not link libm cannot load it).
-    """
-    if shutil.which("cmake") is None:
-        pytest.skip("cmake is not on PATH (fmpy compile needs it)")
-    script = "import sys; from fmpy.build import build_platform_binary as b; [b(p) for p in sys.argv[1:]]"
-    folders = []
-    for fmu in ALL:
-        folder = tmp_path / fmu
-        with zipfile.ZipFile(fmi3_dir / f"{fmu}.fmu") as archive:
-            archive.extractall(folder, [m for m in archive.namelist() if not m.startswith("binaries/")])
-        folders.append(str(folder))
-    done = subprocess.run(
-        [sys.executable, "-c", script, *folders], capture_output=True, text=True, timeout=600
-    )
-    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    for fmu, folder in zip(ALL, folders):
-        binary = Path(folder) / "binaries" / "x86_64-linux" / f"{fmu}.so"
-        assert binary.is_file()
-        if shutil.which("readelf"):
-            dynamic = subprocess.run(["readelf", "-d", str(binary)], capture_output=True, text=True).stdout
-            assert "libm.so" not in dynamic  # fmpy 0.3.32 does not link the build description's libraries
-        rebuilt, built = _simulate(Path(folder), fmu), _simulate(fmi3_dir / f"{fmu}.fmu", fmu)
-        assert all(np.array_equal(rebuilt[n], built[n]) for n in built.dtype.names), fmu
-
-
-# ---------------------------------------------------------------------------------------------- C host
-@pytest.fixture(scope="module")
-def host3(tmp_path_factory) -> Path:
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no system C compiler: 'cc' is not on PATH")
-    binary = tmp_path_factory.mktemp("native_host3") / "native_host3"
-    command = [compiler, "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", f"-I{HEADERS}", str(HOST_SOURCE)]
-    subprocess.run([*command, "-o", str(binary), "-ldl"], check=True, capture_output=True, text=True)
-    return binary
-
-
-def _plan(path: Path, libs: dict, steps: int, dt: float = 1e-3) -> tuple[Path, list[tuple[str, str]]]:
-    order = ("reference", "controller", "plant")
-    lines = [
-        f"fmu {libs[INSTANCES[n]].path} {libs[INSTANCES[n]].dir / 'resources'}/ {libs[INSTANCES[n]].token} {n}"
-        for n in order
-    ]
-    for source, target in CONNECTIONS:
-        (a, va), (b, vb) = source.split("."), target.split(".")
-        lines.append(
-            f"connect {order.index(a)} {libs[INSTANCES[a]].vars[va].valueReference} "
-            f"{order.index(b)} {libs[INSTANCES[b]].vars[vb].valueReference}"
-        )
-    record = [
-        ("plant", "l1"),
-        ("plant", "l2"),
-        ("plant", "gamma"),
-        ("controller", "F1"),
-        ("reference", "pz_ref"),
-    ]
-    lines += [f"record {order.index(n)} {libs[INSTANCES[n]].vars[v].valueReference}" for n, v in record]
-    lines.append(f"run {steps} {dt!r}")
-    path.write_text("\n".join(lines) + "\n")
-    return path, record
-
-
-@pytest.mark.outside_tool
-def test_plain_c_host_runs_the_fmi3_loop_as_fmpy_does(host3, libs, fmi3_dir, tmp_path) -> None:
-    steps = 1500
-    plan, record = _plan(tmp_path / "plan.txt", libs, steps)
-    done = subprocess.run([str(host3), str(plan)], capture_output=True, text=True, timeout=120, env={})
-    assert done.returncode == 0, done.stderr[-3000:]
-    lines = done.stdout.strip().splitlines()
-    rows = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
-    assert rows.shape == (steps + 1, 1 + len(record))
-    fmpy_loop = _loop(fmi3_dir, "3.0", steps)
-    assert np.array_equal(rows[:, [1, 2]], fmpy_loop[:, [0, 1]]) and np.array_equal(
-        rows[:, 4], fmpy_loop[:, 5]
-    )
-
-
-@pytest.mark.outside_tool
-def test_c_host_is_clean_under_valgrind_memcheck(host3, libs, tmp_path) -> None:
-    valgrind = shutil.which("valgrind")
-    if valgrind is None:
-        pytest.skip("valgrind is not on PATH")
-    plan, _ = _plan(tmp_path / "plan.txt", libs, 200)
-    options = [
-        "--error-exitcode=99",
-        "--leak-check=full",
-        "--errors-for-leak-kinds=definite,indirect,possible",
-    ]
-    done = subprocess.run(
-        [valgrind, "--tool=memcheck", *options, "--track-origins=yes", str(host3), str(plan)],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env={"PATH": os.environ.get("PATH", "/usr/bin:/bin")},
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert "ERROR SUMMARY: 0 errors" in done.stderr
-    assert "definitely lost: 0" in done.stderr or "All heap blocks were freed" in done.stderr
-
-
-# ---------------------------------------------------------------------------------------------- Ecos, libcosim
-def _ecos(directory: Path, steps: int, step: float) -> np.ndarray:
-    """The paper's loop as an Ecos simulation structure (Jacobi), the plant's legs after every step."""
-    from ecospy import EcosSimulation
-    from ecospy.EcosSimulationStructure import EcosSimulationStructure
-
-    from cosim.scenario import COMPONENTS
-
-    structure = EcosSimulationStructure()
-    for instance, stem in COMPONENTS:
-        structure.add_model(instance, str(directory / f"{stem}.fmu"))
-    for source, target in CONNECTIONS:
-        structure.make_real_connection(source.replace(".", "::"), target.replace(".", "::"))
-    sim = EcosSimulation(structure=structure, step_size=step)
-    try:
-        sim.init()
-        rows = np.empty((steps, 4))
-        for k in range(steps):
-            sim.step(1)
-            rows[k] = [sim.get_real(f"plant::{v}") for v in ("l1", "l2", "l3", "gamma")]
-        sim.terminate()
-    finally:
-        sim.free()
-    return rows
-
-
-@pytest.mark.outside_tool
-def test_ecos_runs_the_fmi3_loop_as_the_fmi2_one(fmi3_dir, fmi2_dir) -> None:
-    """Ecos (fmi4c) loads the FMI 3.0 FMUs; its Jacobi loop equals its FMI 2.0 run bit for bit and our
-    master's ``--coupling jacobi`` to 1e-12 m. (fmi4c prints 'Function "fmi3GetVersion" is not provided by
-    this FMU.' while loading each FMU, from its placeholder table: the FMU exports fmi3GetVersion.)"""
-    try:
-        import ecospy  # noqa: F401
-    except ImportError as exc:
-        pytest.skip(f"ecospy is not installed ({exc}): pip install ecospy")
-    except OSError as exc:  # libecosc.so needs Debian's libtbb12
-        pytest.skip(f"ecospy's library cannot be loaded ({exc}): apt-get install libtbb12")
-    from cosim.master import simulate
-    from cosim.scenario import paper_system
-
-    step, stop = 1e-3, 2.0
-    n = int(round(stop / step))
-    three, two = _ecos(fmi3_dir, n, step), _ecos(fmi2_dir, n, step)
-    assert np.array_equal(three, two)
-    ours = simulate(paper_system(fmi2_dir), stop_time=stop, step=step, coupling="jacobi")
-    jacobi = np.column_stack([ours[f"plant.{v}"] for v in ("l1", "l2", "l3", "gamma")])[1:]
-    worst = float(np.max(np.abs(three - jacobi)))
-    print(
-        f"Ecos on the FMI 3.0 FMUs vs fdsc jacobi (FMI 2.0 native), {stop} s: max |legs diff| = {worst:.3g}"
-    )
-    assert worst <= 1e-12 and np.ptp(three[:, 0]) > 1e-3
-
-
-@pytest.mark.outside_tool
-def test_libcosim_refuses_fmi3(fmi3_dir) -> None:
-    """libcosim 0.11 (libcosimpy 0.0.6) is FMI 1/2 only: the slave is not created (a NULL slave, which
-    CosimExecution.add_local_slave would dereference: the process crashes), with this last error."""
-    pytest.importorskip("libcosimpy")
-    from libcosimpy._internal import get_last_error_message
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimSlave import CosimLocalSlave
-
-    log_output_level(CosimLogLevel.WARNING)
-    path = fmi3_dir / "Platform4DOF.fmu"
-    slave = CosimLocalSlave(fmu_path=str(path), instance_name="plant")
-    assert not bool(slave._CosimLocalSlave__ptr)  # type: ignore[attr-defined]
-    assert get_last_error_message() == f"Unsupported feature: Unsupported FMI version for FMU '{path}'"
 
 
 @pytest.mark.slow
