@@ -389,6 +389,30 @@ def test_int32_boolean_and_string_values_round_trip_as_in_fmi2(libs, libs2) -> N
         assert three.messages == [(s, as_fmi3(m)) for s, m in two.messages]
 
 
+def test_a_bare_table_file_name_is_found_in_the_resource_path(fmi3_dir, tmp_path) -> None:
+    """FMI 3.0's resourcePath is a plain path (a space and a literal %20 stay as they are)."""
+    folder = tmp_path / "with space %20"
+    with zipfile.ZipFile(fmi3_dir / "MotionReference.fmu") as archive:
+        archive.extractall(folder)
+    (folder / "resources").mkdir()
+    rows = "time,pz,alpha,beta,gamma\n0,0,0,0,0\n0.5,0.01,0.02,0,0\n1,0,0,0,0.1\n"
+    (folder / "resources" / "motion.csv").write_text(rows)
+    lib = Library3(folder)
+    names = ("pz_ref", "alpha_ref", "gamma_ref", "dgamma_ref")
+    try:
+        with (
+            Slave3(lib, start={"profile": 2, "table_file": "motion.csv"}) as bare,
+            Slave3(lib, start={"profile": 2, "table_file": str(folder / "resources" / "motion.csv")}) as full,
+        ):
+            assert bare.statuses == full.statuses == [OK, OK, OK], bare.errors()
+            for _ in range(1200):
+                assert bare.step() == OK and full.step() == OK
+                assert bare.get(*names) == full.get(*names)
+            assert bare.get("gamma_ref") == [pytest.approx(0.1)]
+    finally:
+        lib.close()
+
+
 # ---------------------------------------------------------------------------------------------- state
 def _drive(s, steps: int) -> list[list[float]]:
     rows = []
