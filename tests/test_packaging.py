@@ -124,7 +124,8 @@ def _check_commands(bin_dir: Path, work: Path, env: dict[str, str]) -> None:
     paper = _run([fdsc, "paper", "--stop-time", "0.5", "--output-dir", "results", "-q"], work, env)
     assert "Fuzzy-DSC" in paper and (work / "results" / "tracking_errors.png").is_file()
     validated = _run([fdsc, "validate"], work, env)
-    assert validated.count(": 0 problems") == len(RECIPES) + len(native_build.RECIPES) + 3  # FMUs and SSPs
+    # the FMUs (Python, native FMI 2.0, native FMI 3.0) and the SSPs
+    assert validated.count(": 0 problems") == len(RECIPES) + 2 * len(native_build.RECIPES) + 3
     info = _run([fdsc, "info", "build/FuzzyDSCPlatform.ssp"], work, env)
     assert "connections (20):" in info
     drive = _run(
