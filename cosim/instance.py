@@ -88,6 +88,12 @@ class FmuInstance:
     fmi_version: ClassVar[str] = ""
     prefix: ClassVar[str] = ""
     """Prefix of the FMI function names in messages (``fmi2``, ``fmi3``)."""
+    setters: ClassVar[dict[str, str]] = {}
+    """fmpy's high-level setter per variable type (the method name on :attr:`slave`)."""
+    slave: Any
+    """fmpy's FMU object (``FMU2Slave``, ``FMU3Slave``)."""
+    _handle: Any = None
+    """The FMI instance handle (``fmi2Component``, ``fmi3Instance``) while instantiated."""
 
     def __init__(
         self,
@@ -133,11 +139,12 @@ class FmuInstance:
         raise NotImplementedError
 
     def _reset(self, t: float) -> None:
-        raise NotImplementedError
+        self.call(f"{self.prefix}Reset", t, self.slave.reset)
 
     def _setter(self, type_name: str) -> Callable[[list[int], list[Any]], Any] | None:
         """fmpy's high-level setter of one type (None: not settable through this instance)."""
-        raise NotImplementedError
+        name = self.setters.get(type_name)
+        return None if name is None else getattr(self.slave, name)
 
     def enter_initialization(self, start_time: float, stop_time: float | None) -> None:
         """Set up the experiment and enter initialization mode."""
@@ -166,11 +173,15 @@ class FmuInstance:
         raise NotImplementedError
 
     def _terminate(self) -> None:
-        raise NotImplementedError
+        self.slave.terminate()
 
     def _free(self) -> None:
         """Free the instance (when instantiated) and unload the binary."""
-        raise NotImplementedError
+        if self.instantiated:
+            self.slave.freeInstance()
+        else:
+            self.slave.freeLibrary()
+        self._handle = None
 
     def native_handles(self) -> dict[str, int]:
         """Addresses of the instance handle and the FMI functions, for a compiled stepping loop."""
@@ -298,6 +309,7 @@ class Fmi2Instance(FmuInstance):
 
     fmi_version = "2.0"
     prefix = "fmi2"
+    setters = {"Real": "setReal", "Integer": "setInteger", "Boolean": "setBoolean", "String": "setString"}
 
     def _load(self) -> None:
         self.slave = FMU2Slave(
@@ -315,22 +327,10 @@ class Fmi2Instance(FmuInstance):
         self.callbacks.stepFinished = fmi2StepFinishedTYPE()
         self.functions = self.slave._functions
         self.do_step_function = self.functions["fmi2DoStep"]
-        self._component: Any = None
 
     def _instantiate(self, logging_on: bool) -> None:
         self.slave.instantiate(loggingOn=logging_on, callbacks=self.callbacks)
-        self._component = self.slave.component
-
-    def _reset(self, t: float) -> None:
-        self.call("fmi2Reset", t, self.slave.reset)
-
-    def _setter(self, type_name: str) -> Callable[[list[int], list[Any]], Any] | None:
-        return {
-            "Real": self.slave.setReal,
-            "Integer": self.slave.setInteger,
-            "Boolean": self.slave.setBoolean,
-            "String": self.slave.setString,
-        }.get(type_name)
+        self._handle = self.slave.component
 
     def enter_initialization(self, start_time: float, stop_time: float | None) -> None:
         slave = self.slave
@@ -353,7 +353,7 @@ class Fmi2Instance(FmuInstance):
 
     def transfer(self, ports: Iterable[Port], t: float) -> None:
         started = time.perf_counter()
-        component = self._component
+        component = self._handle
         for port in ports:
             status = port.function(component, port.value_references, port.size, port.values)
             if status > 1 or self.error_logged:
@@ -362,7 +362,7 @@ class Fmi2Instance(FmuInstance):
 
     def do_step(self, t: float, step: float) -> None:
         started = time.perf_counter()
-        status = self.do_step_function(self._component, t, step, 1)
+        status = self.do_step_function(self._handle, t, step, 1)
         self.step_time += time.perf_counter() - started
         if status > 1 or self.error_logged:
             self.check(status, "fmi2DoStep", t)
@@ -382,18 +382,8 @@ class Fmi2Instance(FmuInstance):
         self.slave.freeFMUstate(state)
         self.check(0, "fmi2SetFMUstate", t)
 
-    def _terminate(self) -> None:
-        self.slave.terminate()
-
-    def _free(self) -> None:
-        if self.instantiated:
-            self.slave.freeInstance()
-        else:
-            self.slave.freeLibrary()
-        self._component = None
-
     def native_handles(self) -> dict[str, int]:
-        handles = {"component": ctypes.cast(self._component, ctypes.c_void_p).value or 0}
+        handles = {"component": ctypes.cast(self._handle, ctypes.c_void_p).value or 0}
         for kind in ("DoStep", "GetReal", "SetReal", "GetInteger", "SetInteger", "GetBoolean", "SetBoolean"):
             handles[f"fmi2{kind}"] = ctypes.cast(self.functions[f"fmi2{kind}"], ctypes.c_void_p).value or 0
         return handles
@@ -411,6 +401,7 @@ class Fmi3Instance(FmuInstance):
 
     fmi_version = "3.0"
     prefix = "fmi3"
+    setters = {"Real": "setFloat64", "Integer": "setInt32", "Boolean": "setBoolean", "String": "setString"}
 
     def _load(self) -> None:
         self.slave = FMU3Slave(
@@ -423,7 +414,6 @@ class Fmi3Instance(FmuInstance):
         self.do_step_function = self.functions["fmi3DoStep"]
         self._flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
         self._flag_refs = tuple(ctypes.byref(flag) for flag in self._flags)
-        self._instance: Any = None
 
     def _log3(self, env: Any, status: int, category: bytes, message: bytes) -> None:
         self._on_log(env, self.name.encode(), status, category, message)
@@ -434,18 +424,7 @@ class Fmi3Instance(FmuInstance):
         except Exception:  # noqa: BLE001 - fmpy raises a bare Exception for a NULL instance
             self.check(3, "fmi3InstantiateCoSimulation", None)
             raise
-        self._instance = self.slave.component
-
-    def _reset(self, t: float) -> None:
-        self.call("fmi3Reset", t, self.slave.reset)
-
-    def _setter(self, type_name: str) -> Callable[[list[int], list[Any]], Any] | None:
-        return {
-            "Real": self.slave.setFloat64,
-            "Integer": self.slave.setInt32,
-            "Boolean": self.slave.setBoolean,
-            "String": self.slave.setString,
-        }.get(type_name)
+        self._handle = self.slave.component
 
     def enter_initialization(self, start_time: float, stop_time: float | None) -> None:
         slave = self.slave
@@ -475,7 +454,7 @@ class Fmi3Instance(FmuInstance):
 
     def transfer(self, ports: Iterable[Port], t: float) -> None:
         started = time.perf_counter()
-        instance = self._instance
+        instance = self._handle
         for port in ports:
             status = port.function(instance, port.value_references, port.size, port.values, port.size)
             if status > 1 or self.error_logged:
@@ -484,7 +463,7 @@ class Fmi3Instance(FmuInstance):
 
     def do_step(self, t: float, step: float) -> None:
         started = time.perf_counter()
-        status = self.do_step_function(self._instance, t, step, True, *self._flag_refs)
+        status = self.do_step_function(self._handle, t, step, True, *self._flag_refs)
         self.step_time += time.perf_counter() - started
         if status > 1 or self.error_logged:
             self.check(status, "fmi3DoStep", t)
@@ -522,16 +501,6 @@ class Fmi3Instance(FmuInstance):
                 self.slave.freeFMUState(state)
 
         self.call("fmi3SetFMUState", t, restore)
-
-    def _terminate(self) -> None:
-        self.slave.terminate()
-
-    def _free(self) -> None:
-        if self.instantiated:
-            self.slave.freeInstance()
-        else:
-            self.slave.freeLibrary()
-        self._instance = None
 
     def native_handles(self) -> dict[str, int]:
         raise NotImplementedError("the compiled stepping loop calls FMI 2.0 functions only")

@@ -28,8 +28,12 @@ from cosim.master import System, simulate
 from cosim.paths import ssp_source_dir
 from cosim.ssp import SspError, load_ssp
 
-FLAVOURS = ("fmus", "fmus-native")
-SSPS = {"fmus": "FuzzyDSCPlatform.ssp", "fmus-native": "FuzzyDSCPlatformNative.ssp"}
+FLAVOURS = ("fmus", "fmus-native", "fmus-fmi3")
+SSPS = {
+    "fmus": "FuzzyDSCPlatform.ssp",
+    "fmus-native": "FuzzyDSCPlatformNative.ssp",
+    "fmus-fmi3": "FuzzyDSCPlatformFMI3.ssp",
+}
 POSE = ("reference.pz_ref", "reference.alpha_ref", "reference.beta_ref", "reference.gamma_ref")
 SECRET = "s3cr3t-content-of-the-file"
 """Planted in every bad table: it must never appear in a message."""
@@ -149,7 +153,7 @@ def test_both_flavours_read_the_embedded_table_bit_for_bit(built) -> None:
     runs = [
         run_reference(built / f / "MotionReference.fmu", "recorded_profile.csv", stop=10.0) for f in FLAVOURS
     ]
-    assert np.array_equal(runs[0], runs[1])
+    assert all(np.array_equal(runs[0], run) for run in runs[1:])
     assert np.max(np.abs(runs[0][:, 3])) > 0.1  # the recorded yaw
 
 
@@ -388,7 +392,7 @@ def bad_tables(folder: Path) -> dict[str, tuple[str, str]]:
 def test_the_reader_rules_give_the_same_messages_in_both_flavours(built, tmp_path) -> None:
     for name, (path, expected) in bad_tables(tmp_path).items():
         messages = [reference_error(built / flavour / "MotionReference.fmu", path) for flavour in FLAVOURS]
-        assert messages[0] == messages[1], name
+        assert messages[1:] == messages[:1] * (len(FLAVOURS) - 1), name
         assert messages[0].startswith(f"reference table {path!r}") and expected in messages[0], (
             name,
             messages,
