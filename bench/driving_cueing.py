@@ -1,5 +1,8 @@
 """The driving simulator end to end: vehicle -> cueing -> controller -> plant through the five FMUs' master.
 
+The FMUs are the native flavour (bit for bit the pythonfmu ones: tests/test_drive.py; ``--python`` runs the
+pythonfmu FMUs instead, about 15 times slower).
+
 For every manoeuvre (ISO 3888-1 lane change, braking, sine steer) and both cueing algorithms (classical
 washout, predictive MPC with preview), plus no motion as the baseline, the figures of issue 14:
 
@@ -65,14 +68,21 @@ def run_drive(fmu_dir: Path, manoeuvre: int, algorithm: int, step: float = 1e-3)
 
 
 def main(argv: Sequence[str] | None = None) -> list[str]:
-    args = parse_args(argv, __doc__.splitlines()[0])
+    args = parse_args(
+        argv,
+        __doc__.splitlines()[0],
+        lambda parser: parser.add_argument("--python", action="store_true", help="the pythonfmu FMUs"),
+    )
     from cosim.build import build_fmus
+    from cosim.native_build import build_native_fmus
     from cueing_fmu.assessment import assess, rest_pose
 
     lines: list[str] = []
     fmu_dir = Path(tempfile.mkdtemp(prefix="fdsc_driving_"))
     try:
-        return _main(args, fmu_dir, lines, assess, rest_pose, build_fmus)
+        return _main(
+            args, fmu_dir, lines, assess, rest_pose, build_fmus if args.python else build_native_fmus
+        )
     finally:
         shutil.rmtree(fmu_dir, ignore_errors=True)
 
