@@ -47,6 +47,8 @@ FMI3_WORDS = {
     "FDSC_REAL_NAME": "Float64",
     "FDSC_INTEGER_NAME": "Int32",
     "FDSC_STATE_NAME": "FMUState",
+    "FDSC_DESERIALIZE_NAME": "Deserialize",
+    "FDSC_STATE_TAG": "FDS3",
     "FDSC_TOKEN_NAME": "instantiationToken",
     "FDSC_INSTANTIATE_NAME": "fmi3InstantiateCoSimulation",
 }

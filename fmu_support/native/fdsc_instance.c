@@ -30,6 +30,12 @@
 #ifndef FDSC_STATE_NAME
 #define FDSC_STATE_NAME "FMUstate"
 #endif
+#ifndef FDSC_DESERIALIZE_NAME
+#define FDSC_DESERIALIZE_NAME "DeSerialize" /* FMI 3.0: "Deserialize" */
+#endif
+#ifndef FDSC_STATE_TAG
+#define FDSC_STATE_TAG "FDST" /* the tag of a state handle (FMI 3.0: "FDS3"), as a big-endian uint32 */
+#endif
 #ifndef FDSC_TOKEN_NAME
 #define FDSC_TOKEN_NAME "GUID"
 #endif
@@ -986,5 +992,139 @@ FdscStatus fdsc_state_restore(FdscInstance *instance, const unsigned char *blob,
             return fail(instance, text_);
         }
     }
+    return FDSC_OK;
+}
+
+/* ---------------------------------------------------------------------------- FMU state handles */
+/* An FMU state as handed to the host: a tag and the serialized blob above. */
+typedef struct {
+    uint32_t tag;
+    size_t size;
+    unsigned char *blob;
+} FdscFmuState;
+
+#define STATE_TAG                                                                                            \
+    ((uint32_t)(unsigned char)FDSC_STATE_TAG[0] << 24 | (uint32_t)(unsigned char)FDSC_STATE_TAG[1] << 16 |   \
+     (uint32_t)(unsigned char)FDSC_STATE_TAG[2] << 8 | (uint32_t)(unsigned char)FDSC_STATE_TAG[3])
+#define GET_STATE FDSC_API "Get" FDSC_STATE_NAME
+#define SET_STATE FDSC_API "Set" FDSC_STATE_NAME
+#define FREE_STATE FDSC_API "Free" FDSC_STATE_NAME
+#define STATE_SIZE FDSC_API "Serialized" FDSC_STATE_NAME "Size"
+#define SERIALIZE_STATE FDSC_API "Serialize" FDSC_STATE_NAME
+#define DESERIALIZE_STATE FDSC_API FDSC_DESERIALIZE_NAME FDSC_STATE_NAME
+
+static FdscFmuState *as_state(FdscInstance *instance, void *state, const char *function) {
+    FdscFmuState *s = (FdscFmuState *)state;
+    if (!s || s->tag != STATE_TAG) {
+        fdsc_log(instance, FDSC_ERROR, "%s: the state does not belong to this FMU", function);
+        return NULL;
+    }
+    return s;
+}
+
+static void free_state(FdscFmuState *s) {
+    if (s) {
+        s->tag = 0;
+        free(s->blob);
+        free(s);
+    }
+}
+
+FdscStatus fdsc_state_get(FdscInstance *instance, void **state) {
+    FdscFmuState *s;
+    unsigned char *blob;
+    size_t size;
+    if (!state) {
+        fdsc_log(instance, FDSC_ERROR, GET_STATE ": " FDSC_STATE_NAME " is NULL");
+        return FDSC_ERROR;
+    }
+    if (fdsc_state_save(instance, &blob, &size) != FDSC_OK) {
+        return FDSC_ERROR;
+    }
+    s = (FdscFmuState *)*state;
+    if (s && s->tag == STATE_TAG) { /* reuse the host's earlier state */
+        free(s->blob);
+    } else {
+        s = (FdscFmuState *)malloc(sizeof *s);
+        if (!s) {
+            free(blob);
+            fdsc_log(instance, FDSC_ERROR, GET_STATE ": out of memory");
+            return FDSC_ERROR;
+        }
+    }
+    s->tag = STATE_TAG;
+    s->blob = blob;
+    s->size = size;
+    *state = s;
+    return FDSC_OK;
+}
+
+FdscStatus fdsc_state_set(FdscInstance *instance, void *state) {
+    FdscFmuState *s = as_state(instance, state, SET_STATE);
+    if (!s) {
+        return FDSC_ERROR;
+    }
+    return fdsc_state_restore(instance, s->blob, s->size);
+}
+
+FdscStatus fdsc_state_free(FdscInstance *instance, void **state) {
+    if (!state) {
+        fdsc_log(instance, FDSC_ERROR, FREE_STATE ": " FDSC_STATE_NAME " is NULL");
+        return FDSC_ERROR;
+    }
+    if (*state && !as_state(instance, *state, FREE_STATE)) {
+        return FDSC_ERROR;
+    }
+    free_state((FdscFmuState *)*state);
+    *state = NULL;
+    return FDSC_OK;
+}
+
+FdscStatus fdsc_state_size(FdscInstance *instance, void *state, size_t *size) {
+    FdscFmuState *s = as_state(instance, state, STATE_SIZE);
+    if (!s || !size) {
+        return FDSC_ERROR;
+    }
+    *size = s->size;
+    return FDSC_OK;
+}
+
+FdscStatus fdsc_state_serialize(FdscInstance *instance, void *state, unsigned char *buffer, size_t size) {
+    FdscFmuState *s = as_state(instance, state, SERIALIZE_STATE);
+    if (!s) {
+        return FDSC_ERROR;
+    }
+    if (!buffer || size < s->size) {
+        fdsc_log(instance, FDSC_ERROR, SERIALIZE_STATE ": the buffer holds %lu bytes, the state needs %lu",
+                 (unsigned long)(buffer ? size : 0), (unsigned long)s->size);
+        return FDSC_ERROR;
+    }
+    memcpy(buffer, s->blob, s->size);
+    return FDSC_OK;
+}
+
+FdscStatus fdsc_state_deserialize(FdscInstance *instance, const unsigned char *buffer, size_t size, void **state) {
+    FdscFmuState *s;
+    unsigned char *blob;
+    if (!state) {
+        fdsc_log(instance, FDSC_ERROR, DESERIALIZE_STATE ": " FDSC_STATE_NAME " is NULL");
+        return FDSC_ERROR;
+    }
+    if (fdsc_state_check(instance, buffer, size, DESERIALIZE_STATE) != FDSC_OK) {
+        return FDSC_ERROR;
+    }
+    blob = (unsigned char *)malloc(size);
+    s = (FdscFmuState *)malloc(sizeof *s);
+    if (!blob || !s) {
+        free(blob);
+        free(s);
+        fdsc_log(instance, FDSC_ERROR, DESERIALIZE_STATE ": out of memory");
+        return FDSC_ERROR;
+    }
+    memcpy(blob, buffer, size);
+    s->tag = STATE_TAG;
+    s->blob = blob;
+    s->size = size;
+    *state = s;
     return FDSC_OK;
 }

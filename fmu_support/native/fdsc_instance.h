@@ -147,6 +147,17 @@ FDSC_INTERNAL FdscStatus fdsc_state_check(FdscInstance *instance, const unsigned
                                           const char *caller);
 FDSC_INTERNAL FdscStatus fdsc_state_restore(FdscInstance *instance, const unsigned char *blob, size_t size);
 
+/* The FMI functions on FMU state handles (Get/Set/Free, SerializedSize, Serialize, Deserialize): a state is
+ * an opaque tagged handle (void *) owning one blob; misuse is logged in the calling FMI function's name. */
+FDSC_INTERNAL FdscStatus fdsc_state_get(FdscInstance *instance, void **state);
+FDSC_INTERNAL FdscStatus fdsc_state_set(FdscInstance *instance, void *state);
+FDSC_INTERNAL FdscStatus fdsc_state_free(FdscInstance *instance, void **state);
+FDSC_INTERNAL FdscStatus fdsc_state_size(FdscInstance *instance, void *state, size_t *size);
+FDSC_INTERNAL FdscStatus fdsc_state_serialize(FdscInstance *instance, void *state, unsigned char *buffer,
+                                              size_t size);
+FDSC_INTERNAL FdscStatus fdsc_state_deserialize(FdscInstance *instance, const unsigned char *buffer, size_t size,
+                                                void **state);
+
 /* -------------------------------------------------------------------- helpers for the model adapters */
 #define FDSC_REAL_VALUE(instance, vr) ((instance)->values[(vr)].real)
 #define FDSC_INTEGER_VALUE(instance, vr) ((instance)->values[(vr)].integer)

@@ -16,15 +16,6 @@
 
 #define INSTANCE(c) ((FdscInstance *)(c))
 
-/* An FMU state as handed to the host: a tag and the serialized blob of fdsc_instance.c. */
-typedef struct {
-    uint32_t tag;
-    size_t size;
-    unsigned char *blob;
-} FdscFmuState;
-
-#define STATE_TAG 0x46445354u /* "FDST" */
-
 static fmi2Status unsupported(fmi2Component c, const char *function, const char *why) {
     if (!c) {
         return fmi2Error;
@@ -147,144 +138,33 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 
 /* ----------------------------------------------------------------------------------------- state */
-static FdscFmuState *as_state(fmi2Component c, fmi2FMUstate state, const char *function) {
-    FdscFmuState *s = (FdscFmuState *)state;
-    if (!s || s->tag != STATE_TAG) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "%s: the state does not belong to this FMU", function);
-        return NULL;
-    }
-    return s;
-}
-
-static void free_state(FdscFmuState *s) {
-    if (s) {
-        s->tag = 0;
-        free(s->blob);
-        free(s);
-    }
-}
-
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    FdscFmuState *s;
-    unsigned char *blob;
-    size_t size;
-    if (!c) {
-        return fmi2Error;
-    }
-    if (!FMUstate) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi2GetFMUstate: FMUstate is NULL");
-        return fmi2Error;
-    }
-    if (fdsc_state_save(INSTANCE(c), &blob, &size) != FDSC_OK) {
-        return fmi2Error;
-    }
-    s = (FdscFmuState *)*FMUstate;
-    if (s && s->tag == STATE_TAG) { /* reuse the host's earlier state */
-        free(s->blob);
-    } else {
-        s = (FdscFmuState *)malloc(sizeof *s);
-        if (!s) {
-            free(blob);
-            fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi2GetFMUstate: out of memory");
-            return fmi2Error;
-        }
-    }
-    s->tag = STATE_TAG;
-    s->blob = blob;
-    s->size = size;
-    *FMUstate = (fmi2FMUstate)s;
-    return fmi2OK;
+    return c ? (fmi2Status)fdsc_state_get(INSTANCE(c), (void **)FMUstate) : fmi2Error;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
-    FdscFmuState *s;
-    if (!c) {
-        return fmi2Error;
-    }
-    s = as_state(c, FMUstate, "fmi2SetFMUstate");
-    if (!s) {
-        return fmi2Error;
-    }
-    return (fmi2Status)fdsc_state_restore(INSTANCE(c), s->blob, s->size);
+    return c ? (fmi2Status)fdsc_state_set(INSTANCE(c), FMUstate) : fmi2Error;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
-    if (!c) {
-        return fmi2Error;
-    }
-    if (!FMUstate) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi2FreeFMUstate: FMUstate is NULL");
-        return fmi2Error;
-    }
-    if (*FMUstate && !as_state(c, *FMUstate, "fmi2FreeFMUstate")) {
-        return fmi2Error;
-    }
-    free_state((FdscFmuState *)*FMUstate);
-    *FMUstate = NULL;
-    return fmi2OK;
+    return c ? (fmi2Status)fdsc_state_free(INSTANCE(c), (void **)FMUstate) : fmi2Error;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
-    FdscFmuState *s;
-    if (!c) {
-        return fmi2Error;
-    }
-    s = as_state(c, FMUstate, "fmi2SerializedFMUstateSize");
-    if (!s || !size) {
-        return fmi2Error;
-    }
-    *size = s->size;
-    return fmi2OK;
+    return c ? (fmi2Status)fdsc_state_size(INSTANCE(c), FMUstate, size) : fmi2Error;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size) {
-    FdscFmuState *s;
-    if (!c) {
-        return fmi2Error;
-    }
-    s = as_state(c, FMUstate, "fmi2SerializeFMUstate");
-    if (!s) {
-        return fmi2Error;
-    }
-    if (!serializedState || size < s->size) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi2SerializeFMUstate: the buffer holds %lu bytes, the state needs %lu",
-                 (unsigned long)(serializedState ? size : 0), (unsigned long)s->size);
-        return fmi2Error;
-    }
-    memcpy(serializedState, s->blob, s->size);
-    return fmi2OK;
+    return c ? (fmi2Status)fdsc_state_serialize(INSTANCE(c), FMUstate, (unsigned char *)serializedState, size)
+             : fmi2Error;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
-    FdscFmuState *s;
-    unsigned char *blob;
-    if (!c) {
-        return fmi2Error;
-    }
-    if (!FMUstate) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi2DeSerializeFMUstate: FMUstate is NULL");
-        return fmi2Error;
-    }
-    if (fdsc_state_check(INSTANCE(c), (const unsigned char *)serializedState, size, "fmi2DeSerializeFMUstate") !=
-        FDSC_OK) {
-        return fmi2Error;
-    }
-    blob = (unsigned char *)malloc(size);
-    s = (FdscFmuState *)malloc(sizeof *s);
-    if (!blob || !s) {
-        free(blob);
-        free(s);
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi2DeSerializeFMUstate: out of memory");
-        return fmi2Error;
-    }
-    memcpy(blob, serializedState, size);
-    s->tag = STATE_TAG;
-    s->blob = blob;
-    s->size = size;
-    *FMUstate = (fmi2FMUstate)s;
-    return fmi2OK;
+    return c ? (fmi2Status)fdsc_state_deserialize(INSTANCE(c), (const unsigned char *)serializedState, size,
+                                                   (void **)FMUstate)
+             : fmi2Error;
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

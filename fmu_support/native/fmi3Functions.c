@@ -28,15 +28,6 @@
 /* fmi3Int32 arrays are handed to the layer's int arrays as they are */
 typedef char fdsc_int32_is_int[sizeof(fmi3Int32) == sizeof(int) ? 1 : -1];
 
-/* An FMU state as handed to the host: a tag and the serialized blob of fdsc_instance.c. */
-typedef struct {
-    uint32_t tag;
-    size_t size;
-    unsigned char *blob;
-} FdscFmuState;
-
-#define STATE_TAG 0x46445333u /* "FDS3" */
-
 static fmi3Status unsupported(fmi3Instance c, const char *function, const char *why) {
     if (!c) {
         return fmi3Error;
@@ -401,143 +392,33 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
 }
 
 /* ----------------------------------------------------------------------------------------- state */
-static FdscFmuState *as_state(fmi3Instance c, fmi3FMUState state, const char *function) {
-    FdscFmuState *s = (FdscFmuState *)state;
-    if (!s || s->tag != STATE_TAG) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "%s: the state does not belong to this FMU", function);
-        return NULL;
-    }
-    return s;
-}
-
-static void free_state(FdscFmuState *s) {
-    if (s) {
-        s->tag = 0;
-        free(s->blob);
-        free(s);
-    }
-}
-
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
-    FdscFmuState *s;
-    unsigned char *blob;
-    size_t size;
-    if (!c) {
-        return fmi3Error;
-    }
-    if (!FMUState) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3GetFMUState: FMUState is NULL");
-        return fmi3Error;
-    }
-    if (fdsc_state_save(INSTANCE(c), &blob, &size) != FDSC_OK) {
-        return fmi3Error;
-    }
-    s = (FdscFmuState *)*FMUState;
-    if (s && s->tag == STATE_TAG) { /* reuse the host's earlier state */
-        free(s->blob);
-    } else {
-        s = (FdscFmuState *)malloc(sizeof *s);
-        if (!s) {
-            free(blob);
-            fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3GetFMUState: out of memory");
-            return fmi3Error;
-        }
-    }
-    s->tag = STATE_TAG;
-    s->blob = blob;
-    s->size = size;
-    *FMUState = (fmi3FMUState)s;
-    return fmi3OK;
+    return c ? (fmi3Status)fdsc_state_get(INSTANCE(c), (void **)FMUState) : fmi3Error;
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
-    FdscFmuState *s;
-    if (!c) {
-        return fmi3Error;
-    }
-    s = as_state(c, FMUState, "fmi3SetFMUState");
-    if (!s) {
-        return fmi3Error;
-    }
-    return (fmi3Status)fdsc_state_restore(INSTANCE(c), s->blob, s->size);
+    return c ? (fmi3Status)fdsc_state_set(INSTANCE(c), FMUState) : fmi3Error;
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
-    if (!c) {
-        return fmi3Error;
-    }
-    if (!FMUState) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3FreeFMUState: FMUState is NULL");
-        return fmi3Error;
-    }
-    if (*FMUState && !as_state(c, *FMUState, "fmi3FreeFMUState")) {
-        return fmi3Error;
-    }
-    free_state((FdscFmuState *)*FMUState);
-    *FMUState = NULL;
-    return fmi3OK;
+    return c ? (fmi3Status)fdsc_state_free(INSTANCE(c), (void **)FMUState) : fmi3Error;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
-    FdscFmuState *s;
-    if (!c) {
-        return fmi3Error;
-    }
-    s = as_state(c, FMUState, "fmi3SerializedFMUStateSize");
-    if (!s || !size) {
-        return fmi3Error;
-    }
-    *size = s->size;
-    return fmi3OK;
+    return c ? (fmi3Status)fdsc_state_size(INSTANCE(c), FMUState, size) : fmi3Error;
 }
 
-fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
-    FdscFmuState *s;
-    if (!c) {
-        return fmi3Error;
-    }
-    s = as_state(c, FMUState, "fmi3SerializeFMUState");
-    if (!s) {
-        return fmi3Error;
-    }
-    if (!serializedState || size < s->size) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3SerializeFMUState: the buffer holds %lu bytes, the state needs %lu",
-                 (unsigned long)(serializedState ? size : 0), (unsigned long)s->size);
-        return fmi3Error;
-    }
-    memcpy(serializedState, s->blob, s->size);
-    return fmi3OK;
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[],
+                                 size_t size) {
+    return c ? (fmi3Status)fdsc_state_serialize(INSTANCE(c), FMUState, (unsigned char *)serializedState, size)
+             : fmi3Error;
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    FdscFmuState *s;
-    unsigned char *blob;
-    if (!c) {
-        return fmi3Error;
-    }
-    if (!FMUState) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3DeserializeFMUState: FMUState is NULL");
-        return fmi3Error;
-    }
-    if (fdsc_state_check(INSTANCE(c), (const unsigned char *)serializedState, size, "fmi3DeserializeFMUState") !=
-        FDSC_OK) {
-        return fmi3Error;
-    }
-    blob = (unsigned char *)malloc(size);
-    s = (FdscFmuState *)malloc(sizeof *s);
-    if (!blob || !s) {
-        free(blob);
-        free(s);
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3DeserializeFMUState: out of memory");
-        return fmi3Error;
-    }
-    memcpy(blob, serializedState, size);
-    s->tag = STATE_TAG;
-    s->blob = blob;
-    s->size = size;
-    *FMUState = (fmi3FMUState)s;
-    return fmi3OK;
+    return c ? (fmi3Status)fdsc_state_deserialize(INSTANCE(c), (const unsigned char *)serializedState, size,
+                                                   (void **)FMUState)
+             : fmi3Error;
 }
 
 /* ------------------------------------------------------------------------------------ derivatives */
