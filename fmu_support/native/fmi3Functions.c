@@ -422,42 +422,33 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedStat
 }
 
 /* ------------------------------------------------------------------------------------ derivatives */
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
-                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns;
-    (void)nUnknowns;
-    (void)knowns;
-    (void)nKnowns;
-    (void)seed;
-    (void)nSeed;
-    (void)sensitivity;
-    (void)nSensitivity;
-    return unsupported(c, "fmi3GetDirectionalDerivative", "providesDirectionalDerivatives is false");
-}
+#define NO_DERIVATIVES(function, why)                                                                        \
+    fmi3Status function(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,               \
+                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],         \
+                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {                      \
+        (void)unknowns;                                                                                       \
+        (void)nUnknowns;                                                                                      \
+        (void)knowns;                                                                                         \
+        (void)nKnowns;                                                                                        \
+        (void)seed;                                                                                           \
+        (void)nSeed;                                                                                          \
+        (void)sensitivity;                                                                                    \
+        (void)nSensitivity;                                                                                   \
+        return unsupported(c, #function, why);                                                                \
+    }
 
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
-                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns;
-    (void)nUnknowns;
-    (void)knowns;
-    (void)nKnowns;
-    (void)seed;
-    (void)nSeed;
-    (void)sensitivity;
-    (void)nSensitivity;
-    return unsupported(c, "fmi3GetAdjointDerivative", "providesAdjointDerivatives is false");
-}
+NO_DERIVATIVES(fmi3GetDirectionalDerivative, "providesDirectionalDerivatives is false")
+NO_DERIVATIVES(fmi3GetAdjointDerivative, "providesAdjointDerivatives is false")
 
 /* ---------------------------------------------------------------------- configuration and clocks */
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) {
-    return unsupported(c, "fmi3EnterConfigurationMode", "it has no structural parameters");
-}
+/* the functions of one argument, the instance, that do not apply */
+#define REFUSED(function, why)                                                                               \
+    fmi3Status function(fmi3Instance c) { return unsupported(c, #function, why); }
+#define NO_EVENT_MODE "it has no event mode (hasEventMode is false)"
+#define NO_CLOCKS "it has no clocks"
 
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) {
-    return unsupported(c, "fmi3ExitConfigurationMode", "it has no structural parameters");
-}
+REFUSED(fmi3EnterConfigurationMode, "it has no structural parameters")
+REFUSED(fmi3ExitConfigurationMode, "it has no structural parameters")
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                                   fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
@@ -465,7 +456,7 @@ fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[],
     (void)nvr;
     (void)intervals;
     (void)qualifiers;
-    return unsupported(c, "fmi3GetIntervalDecimal", "it has no clocks");
+    return unsupported(c, "fmi3GetIntervalDecimal", NO_CLOCKS);
 }
 
 fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
@@ -476,62 +467,36 @@ fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[]
     (void)counters;
     (void)resolutions;
     (void)qualifiers;
-    return unsupported(c, "fmi3GetIntervalFraction", "it has no clocks");
+    return unsupported(c, "fmi3GetIntervalFraction", NO_CLOCKS);
 }
 
-fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[]) {
-    (void)vr;
-    (void)nvr;
-    (void)shifts;
-    return unsupported(c, "fmi3GetShiftDecimal", "it has no clocks");
-}
+/* the clock functions of one array of Float64 (decimal) or two of UInt64 (fraction) */
+#define NO_CLOCK_DECIMAL(function, constness)                                                                \
+    fmi3Status function(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,                           \
+                        constness fmi3Float64 values[]) {                                                     \
+        (void)vr;                                                                                             \
+        (void)nvr;                                                                                            \
+        (void)values;                                                                                         \
+        return unsupported(c, #function, NO_CLOCKS);                                                          \
+    }
+#define NO_CLOCK_FRACTION(function, constness)                                                               \
+    fmi3Status function(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,                           \
+                        constness fmi3UInt64 counters[], constness fmi3UInt64 resolutions[]) {                \
+        (void)vr;                                                                                             \
+        (void)nvr;                                                                                            \
+        (void)counters;                                                                                       \
+        (void)resolutions;                                                                                    \
+        return unsupported(c, #function, NO_CLOCKS);                                                          \
+    }
 
-fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
-                                fmi3UInt64 resolutions[]) {
-    (void)vr;
-    (void)nvr;
-    (void)counters;
-    (void)resolutions;
-    return unsupported(c, "fmi3GetShiftFraction", "it has no clocks");
-}
+NO_CLOCK_DECIMAL(fmi3GetShiftDecimal, MUTABLE)
+NO_CLOCK_FRACTION(fmi3GetShiftFraction, MUTABLE)
+NO_CLOCK_DECIMAL(fmi3SetIntervalDecimal, CONST)
+NO_CLOCK_FRACTION(fmi3SetIntervalFraction, CONST)
+NO_CLOCK_DECIMAL(fmi3SetShiftDecimal, CONST)
+NO_CLOCK_FRACTION(fmi3SetShiftFraction, CONST)
 
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                                  const fmi3Float64 intervals[]) {
-    (void)vr;
-    (void)nvr;
-    (void)intervals;
-    return unsupported(c, "fmi3SetIntervalDecimal", "it has no clocks");
-}
-
-fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                                   const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    (void)vr;
-    (void)nvr;
-    (void)counters;
-    (void)resolutions;
-    return unsupported(c, "fmi3SetIntervalFraction", "it has no clocks");
-}
-
-fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                               const fmi3Float64 shifts[]) {
-    (void)vr;
-    (void)nvr;
-    (void)shifts;
-    return unsupported(c, "fmi3SetShiftDecimal", "it has no clocks");
-}
-
-fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    (void)vr;
-    (void)nvr;
-    (void)counters;
-    (void)resolutions;
-    return unsupported(c, "fmi3SetShiftFraction", "it has no clocks");
-}
-
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) {
-    return unsupported(c, "fmi3EvaluateDiscreteStates", "it has no event mode (hasEventMode is false)");
-}
+REFUSED(fmi3EvaluateDiscreteStates, NO_EVENT_MODE)
 
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesNeedUpdate,
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
@@ -543,15 +508,25 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
     (void)valuesOfContinuousStatesChanged;
     (void)nextEventTimeDefined;
     (void)nextEventTime;
-    return unsupported(c, "fmi3UpdateDiscreteStates", "it has no event mode (hasEventMode is false)");
+    return unsupported(c, "fmi3UpdateDiscreteStates", NO_EVENT_MODE);
 }
 
 /* ------------------------------------------------------------------------------- model exchange */
 #define NOT_MODEL_EXCHANGE "it is a co-simulation FMU (no model exchange)"
+/* the model-exchange functions of one Float64 array, or of one count */
+#define NO_STATE_ARRAY(function, constness)                                                                  \
+    fmi3Status function(fmi3Instance c, constness fmi3Float64 values[], size_t nValues) {                    \
+        (void)values;                                                                                         \
+        (void)nValues;                                                                                        \
+        return unsupported(c, #function, NOT_MODEL_EXCHANGE);                                                 \
+    }
+#define NO_COUNT(function)                                                                                   \
+    fmi3Status function(fmi3Instance c, size_t *count) {                                                     \
+        (void)count;                                                                                          \
+        return unsupported(c, #function, NOT_MODEL_EXCHANGE);                                                 \
+    }
 
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) {
-    return unsupported(c, "fmi3EnterContinuousTimeMode", NOT_MODEL_EXCHANGE);
-}
+REFUSED(fmi3EnterContinuousTimeMode, NOT_MODEL_EXCHANGE)
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
@@ -566,45 +541,13 @@ fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
     return unsupported(c, "fmi3SetTime", NOT_MODEL_EXCHANGE);
 }
 
-fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates;
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3SetContinuousStates", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[], size_t nContinuousStates) {
-    (void)derivatives;
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3GetContinuousStateDerivatives", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    (void)eventIndicators;
-    (void)nEventIndicators;
-    return unsupported(c, "fmi3GetEventIndicators", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates;
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3GetContinuousStates", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nContinuousStates) {
-    (void)nominals;
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3GetNominalsOfContinuousStates", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators) {
-    (void)nEventIndicators;
-    return unsupported(c, "fmi3GetNumberOfEventIndicators", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousStates) {
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3GetNumberOfContinuousStates", NOT_MODEL_EXCHANGE);
-}
+NO_STATE_ARRAY(fmi3SetContinuousStates, CONST)
+NO_STATE_ARRAY(fmi3GetContinuousStateDerivatives, MUTABLE)
+NO_STATE_ARRAY(fmi3GetEventIndicators, MUTABLE)
+NO_STATE_ARRAY(fmi3GetContinuousStates, MUTABLE)
+NO_STATE_ARRAY(fmi3GetNominalsOfContinuousStates, MUTABLE)
+NO_COUNT(fmi3GetNumberOfEventIndicators)
+NO_COUNT(fmi3GetNumberOfContinuousStates)
 
 /* ------------------------------------------------------------------------------------ co-simulation */
 fmi3Status fmi3EnterStepMode(fmi3Instance c) {
