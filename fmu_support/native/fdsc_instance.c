@@ -106,6 +106,35 @@ void fdsc_log(FdscInstance *instance, FdscStatus status, const char *format, ...
     instance->sink(instance->logger, instance->environment, instance->name, (int)status, category_of(status), text);
 }
 
+FdscStatus fdsc_set_debug_logging(FdscInstance *instance, int logging_on, size_t n, const char *const categories[]) {
+    static const char *const known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError",
+                                        "logStatusFatal", "logAll"};
+    size_t i, k;
+    FdscStatus status = FDSC_OK;
+    if (n > 0 && !categories) {
+        fdsc_log(instance, FDSC_ERROR, FDSC_API "SetDebugLogging: the category array is NULL");
+        return FDSC_ERROR;
+    }
+    for (i = 0; i < n; i++) {
+        int found = 0;
+        for (k = 0; k < sizeof known / sizeof known[0]; k++) {
+            found |= categories[i] && strcmp(categories[i], known[k]) == 0;
+        }
+        if (!found) {
+            fdsc_log(instance, FDSC_ERROR, FDSC_API "SetDebugLogging: unknown log category %s",
+                     categories[i] ? categories[i] : "NULL");
+            status = FDSC_ERROR;
+        }
+    }
+    instance->logging_on = logging_on;
+    return status;
+}
+
+FdscStatus fdsc_unsupported(FdscInstance *instance, const char *function, const char *why) {
+    fdsc_log(instance, FDSC_ERROR, "%s is not supported by %s: %s", function, FDSC_MODEL_NAME, why);
+    return FDSC_ERROR;
+}
+
 static FdscStatus fail(FdscInstance *instance, const char *message) {
     free(instance->failure);
     instance->failure = copy_text(message);

@@ -120,6 +120,13 @@ FDSC_INTERNAL void fdsc_log(FdscInstance *instance, FdscStatus status, const cha
 #endif
     ;
 
+/* FMI's SetDebugLogging: logging_on (0 or 1) is taken; a category other than the five logStatus* and logAll
+ * ones is logged and answered with FDSC_ERROR. */
+FDSC_INTERNAL FdscStatus fdsc_set_debug_logging(FdscInstance *instance, int logging_on, size_t n,
+                                                const char *const categories[]);
+/* A function the FMU does not provide: logs "<function> is not supported by <model>: <why>", FDSC_ERROR. */
+FDSC_INTERNAL FdscStatus fdsc_unsupported(FdscInstance *instance, const char *function, const char *why);
+
 /* Life cycle, as fmu_support/slave.py: every misuse is logged and answered with FDSC_ERROR. */
 FDSC_INTERNAL FdscStatus fdsc_setup_experiment(FdscInstance *instance, double start_time);
 FDSC_INTERNAL FdscStatus fdsc_enter_initialization(FdscInstance *instance);

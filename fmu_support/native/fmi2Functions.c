@@ -8,20 +8,13 @@
  */
 #include "fdsc_fp.h"
 
-#include <stdlib.h>
-#include <string.h>
-
 #include "fdsc_instance.h"
 #include "fmi2Functions.h"
 
 #define INSTANCE(c) ((FdscInstance *)(c))
 
 static fmi2Status unsupported(fmi2Component c, const char *function, const char *why) {
-    if (!c) {
-        return fmi2Error;
-    }
-    fdsc_log(INSTANCE(c), FDSC_ERROR, "%s is not supported by %s: %s", function, FDSC_MODEL_NAME, why);
-    return fmi2Error;
+    return c ? (fmi2Status)fdsc_unsupported(INSTANCE(c), function, why) : fmi2Error;
 }
 
 /* ------------------------------------------------------------------------------- common functions */
@@ -31,30 +24,8 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    static const char *const known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError",
-                                        "logStatusFatal", "logAll"};
-    size_t i, k;
-    fmi2Status status = fmi2OK;
-    if (!c) {
-        return fmi2Error;
-    }
-    if (nCategories > 0 && !categories) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi2SetDebugLogging: the category array is NULL");
-        return fmi2Error;
-    }
-    for (i = 0; i < nCategories; i++) {
-        int found = 0;
-        for (k = 0; k < sizeof known / sizeof known[0]; k++) {
-            found |= categories[i] && strcmp(categories[i], known[k]) == 0;
-        }
-        if (!found) {
-            fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi2SetDebugLogging: unknown log category %s",
-                     categories[i] ? categories[i] : "NULL");
-            status = fmi2Error;
-        }
-    }
-    INSTANCE(c)->logging_on = loggingOn != fmi2False;
-    return status;
+    return c ? (fmi2Status)fdsc_set_debug_logging(INSTANCE(c), loggingOn != fmi2False ? 1 : 0, nCategories, categories)
+             : fmi2Error;
 }
 
 /* The layer's messages to the FMI 2.0 logger: the message is data, never the format. */

@@ -9,9 +9,6 @@
  */
 #include "fdsc_fp.h"
 
-#include <stdlib.h>
-#include <string.h>
-
 #include "fdsc_instance.h"
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
@@ -29,11 +26,7 @@
 typedef char fdsc_int32_is_int[sizeof(fmi3Int32) == sizeof(int) ? 1 : -1];
 
 static fmi3Status unsupported(fmi3Instance c, const char *function, const char *why) {
-    if (!c) {
-        return fmi3Error;
-    }
-    fdsc_log(INSTANCE(c), FDSC_ERROR, "%s is not supported by %s: %s", function, FDSC_MODEL_NAME, why);
-    return fmi3Error;
+    return c ? (fmi3Status)fdsc_unsupported(INSTANCE(c), function, why) : fmi3Error;
 }
 
 /* The layer's messages to the FMI 3.0 logger (no instance name, no format). */
@@ -68,30 +61,8 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    static const char *const known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError",
-                                        "logStatusFatal", "logAll"};
-    size_t i, k;
-    fmi3Status status = fmi3OK;
-    if (!c) {
-        return fmi3Error;
-    }
-    if (nCategories > 0 && !categories) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3SetDebugLogging: the category array is NULL");
-        return fmi3Error;
-    }
-    for (i = 0; i < nCategories; i++) {
-        int found = 0;
-        for (k = 0; k < sizeof known / sizeof known[0]; k++) {
-            found |= categories[i] && strcmp(categories[i], known[k]) == 0;
-        }
-        if (!found) {
-            fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3SetDebugLogging: unknown log category %s",
-                     categories[i] ? categories[i] : "NULL");
-            status = fmi3Error;
-        }
-    }
-    INSTANCE(c)->logging_on = loggingOn;
-    return status;
+    return c ? (fmi3Status)fdsc_set_debug_logging(INSTANCE(c), loggingOn ? 1 : 0, nCategories, categories)
+             : fmi3Error;
 }
 
 static void refuse_interface(fmi3LogMessageCallback logMessage, fmi3InstanceEnvironment environment,
