@@ -221,48 +221,42 @@ fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
     return (fmi3Status)fdsc_set_integer(INSTANCE(c), vr, nvr, (const int *)values);
 }
 
-fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
-                          size_t nValues) {
+/* fmi3Boolean (bool) arrays through the layer's int arrays, CHUNK at a time: get into got[] or set from put[] */
+static fmi3Status booleans(fmi3Instance c, int get, const char *function, const fmi3ValueReference vr[], size_t nvr,
+                           fmi3Boolean got[], const fmi3Boolean put[], size_t nValues) {
     int buffer[CHUNK];
     size_t at, k, n;
     FdscStatus status = FDSC_OK, one;
-    if (!c || not_scalars(c, "fmi3GetBoolean", nvr, nValues)) {
+    if (!c || not_scalars(c, function, nvr, nValues)) {
         return fmi3Error;
     }
-    if (nvr > 0 && (!vr || !values)) {
-        return (fmi3Status)fdsc_get_boolean(INSTANCE(c), vr, nvr, NULL); /* the layer's refusal */
+    if (nvr > 0 && (!vr || (get ? !got : !put))) { /* the layer's refusal */
+        return (fmi3Status)(get ? fdsc_get_boolean(INSTANCE(c), vr, nvr, NULL)
+                                : fdsc_set_boolean(INSTANCE(c), vr, nvr, NULL));
     }
     for (at = 0; at < nvr; at += n) {
         n = nvr - at < CHUNK ? nvr - at : CHUNK;
-        one = fdsc_get_boolean(INSTANCE(c), vr + at, n, buffer);
+        for (k = 0; !get && k < n; k++) {
+            buffer[k] = put[at + k] ? 1 : 0;
+        }
+        one = get ? fdsc_get_boolean(INSTANCE(c), vr + at, n, buffer)
+                  : fdsc_set_boolean(INSTANCE(c), vr + at, n, buffer);
         status = one > status ? one : status;
-        for (k = 0; k < n; k++) {
-            values[at + k] = buffer[k] != 0;
+        for (k = 0; get && k < n; k++) {
+            got[at + k] = buffer[k] != 0;
         }
     }
     return (fmi3Status)status;
 }
 
+fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
+                          size_t nValues) {
+    return booleans(c, 1, "fmi3GetBoolean", vr, nvr, values, NULL, nValues);
+}
+
 fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[],
                           size_t nValues) {
-    int buffer[CHUNK];
-    size_t at, k, n;
-    FdscStatus status = FDSC_OK, one;
-    if (!c || not_scalars(c, "fmi3SetBoolean", nvr, nValues)) {
-        return fmi3Error;
-    }
-    if (nvr > 0 && (!vr || !values)) {
-        return (fmi3Status)fdsc_set_boolean(INSTANCE(c), vr, nvr, NULL); /* the layer's refusal */
-    }
-    for (at = 0; at < nvr; at += n) {
-        n = nvr - at < CHUNK ? nvr - at : CHUNK;
-        for (k = 0; k < n; k++) {
-            buffer[k] = values[at + k] ? 1 : 0;
-        }
-        one = fdsc_set_boolean(INSTANCE(c), vr + at, n, buffer);
-        status = one > status ? one : status;
-    }
-    return (fmi3Status)status;
+    return booleans(c, 0, "fmi3SetBoolean", vr, nvr, NULL, values, nValues);
 }
 
 fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3String values[],
