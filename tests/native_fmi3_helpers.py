@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 from fmpy import read_model_description, simulate_fmu
-from native_fmu_helpers import _BUILT, OK
+from native_fmu_helpers import _BUILT, OK, FmiSlave
 
 from cosim.native_build import RECIPES, build_native_fmu
 from cosim.scenario import CONNECTIONS
@@ -168,8 +168,12 @@ class Library3:
             shutil.rmtree(self.dir, ignore_errors=True)
 
 
-class Slave3:
+class Slave3(FmiSlave):
     """One instance of an FMI 3.0 co-simulation FMU, statuses returned, messages recorded."""
+
+    API = "fmi3"
+    STATE = "FMUState"
+    DESERIALIZE = "Deserialize"
 
     def __init__(
         self,
@@ -213,28 +217,9 @@ class Slave3:
     def _log(self, env: Any, status: int, category: bytes, message: bytes) -> None:
         self.messages.append((status, (message or b"").decode("utf-8", "replace")))
 
-    def errors(self) -> str:
-        """All messages logged with status error or worse, joined."""
-        return " | ".join(m for s, m in self.messages if s >= 3)
-
-    def last(self) -> tuple[int, str]:
-        return self.messages[-1] if self.messages else (-1, "")
-
-    def vr(self, name: str) -> int:
-        return self.vars[name].valueReference
-
-    def call(self, name: str, *args: Any) -> int:
-        return self.f[name](self.c, *args)
-
     # ---------------------------------------------------------------- values
-    def set(self, **values: Any) -> int:
-        """Set variables by name (one call per variable); the worst status."""
-        worst = 0
-        for name, value in values.items():
-            variable = self.vars[name]
-            kind = {v: k for k, v in FMI3_TYPES.items()}[variable.type]
-            worst = max(worst, self.set_vr(kind, [variable.valueReference], [value]))
-        return worst
+    def kind(self, type_: str) -> str:
+        return {v: k for k, v in FMI3_TYPES.items()}[type_]
 
     def set_vr(self, kind: str, vrs: list[int], values: list[Any]) -> int:
         n = len(vrs)
@@ -260,14 +245,6 @@ class Slave3:
         if kind == "String":
             values = [v.decode() if v is not None else None for v in values]
         return status, values
-
-    def get(self, *names: str) -> list[Any]:
-        """Values by name (statuses ignored: see get_vr)."""
-        kinds = {v: k for k, v in FMI3_TYPES.items()}
-        return [self.get_vr(kinds[self.vars[n].type], [self.vr(n)])[1][0] for n in names]
-
-    def reals(self, vrs: list[int]) -> list[float]:
-        return self.get_vr("Real", vrs)[1]
 
     # ---------------------------------------------------------------- life cycle
     def enter(self, start_time: float = 0.0) -> int:
@@ -297,45 +274,6 @@ class Slave3:
         if status == OK:
             self.t = (self.t if at is None else at) + dt
         return status
-
-    def reset(self) -> int:
-        self.t = 0.0
-        return self.f["fmi3Reset"](self.c)
-
-    # ---------------------------------------------------------------- state
-    def get_state(self) -> Any:
-        state = ctypes.c_void_p()
-        assert self.f["fmi3GetFMUState"](self.c, ctypes.byref(state)) == OK
-        return state
-
-    def set_state(self, state: Any) -> int:
-        return self.f["fmi3SetFMUState"](self.c, state)
-
-    def free_state(self, state: Any) -> int:
-        return self.f["fmi3FreeFMUState"](self.c, ctypes.byref(state))
-
-    def serialize(self, state: Any) -> bytes:
-        size = ctypes.c_size_t()
-        assert self.f["fmi3SerializedFMUStateSize"](self.c, state, ctypes.byref(size)) == OK
-        buffer = ctypes.create_string_buffer(size.value)
-        assert self.f["fmi3SerializeFMUState"](self.c, state, buffer, size.value) == OK
-        return buffer.raw
-
-    def deserialize(self, blob: bytes) -> tuple[int, Any]:
-        state = ctypes.c_void_p()
-        status = self.f["fmi3DeserializeFMUState"](self.c, blob, len(blob), ctypes.byref(state))
-        return status, state
-
-    def close(self) -> None:
-        if self.c:
-            self.f["fmi3FreeInstance"](self.c)
-            self.c = None
-
-    def __enter__(self) -> Slave3:
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
 
 
 # ---------------------------------------------------------------------------------------------- runs

@@ -16,7 +16,7 @@ import shutil
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from fmpy import read_model_description
 
@@ -139,7 +139,104 @@ class Library:
             shutil.rmtree(self.dir, ignore_errors=True)
 
 
-class NativeSlave:
+class FmiSlave:
+    """What :class:`NativeSlave` (FMI 2.0) and ``native_fmi3_helpers.Slave3`` (FMI 3.0) share: statuses
+    returned, messages recorded, the state functions named by ``API``, ``STATE`` and ``DESERIALIZE``."""
+
+    API = "fmi2"
+    STATE = "FMUstate"
+    DESERIALIZE = "DeSerialize"
+    f: dict[str, Any]
+    vars: dict[str, Any]
+    messages: list[tuple[int, str]]
+    c: Any
+    t: float
+
+    def errors(self) -> str:
+        """All messages logged with status error or worse, joined."""
+        return " | ".join(m for s, m in self.messages if s >= 3)
+
+    def last(self) -> tuple[int, str]:
+        return self.messages[-1] if self.messages else (-1, "")
+
+    def vr(self, name: str) -> int:
+        return self.vars[name].valueReference
+
+    def call(self, name: str, *args: Any) -> int:
+        return self.f[name](self.c, *args)
+
+    # ---------------------------------------------------------------- values
+    def kind(self, type_: str) -> str:
+        """The table's type name (Real, Integer, Boolean, String) of a model description's variable type."""
+        return type_
+
+    def set_vr(self, kind: str, vrs: list[int], values: list[Any]) -> int:
+        raise NotImplementedError
+
+    def get_vr(self, kind: str, vrs: list[int]) -> tuple[int, list[Any]]:
+        raise NotImplementedError
+
+    def set(self, **values: Any) -> int:
+        """Set variables by name (one call per variable); the worst status."""
+        worst = 0
+        for name, value in values.items():
+            variable = self.vars[name]
+            worst = max(worst, self.set_vr(self.kind(variable.type), [variable.valueReference], [value]))
+        return worst
+
+    def get(self, *names: str) -> list[Any]:
+        """Values by name (statuses ignored: see get_vr)."""
+        return [self.get_vr(self.kind(self.vars[n].type), [self.vr(n)])[1][0] for n in names]
+
+    def reals(self, vrs: list[int]) -> list[float]:
+        return self.get_vr("Real", vrs)[1]
+
+    def reset(self) -> int:
+        self.t = 0.0
+        return self.f[f"{self.API}Reset"](self.c)
+
+    # ---------------------------------------------------------------- state
+    def get_state(self) -> Any:
+        state = ctypes.c_void_p()
+        assert self.f[f"{self.API}Get{self.STATE}"](self.c, ctypes.byref(state)) == OK
+        return state
+
+    def set_state(self, state: Any) -> int:
+        return self.f[f"{self.API}Set{self.STATE}"](self.c, state)
+
+    def free_state(self, state: Any) -> int:
+        return self.f[f"{self.API}Free{self.STATE}"](self.c, ctypes.byref(state))
+
+    def serialize(self, state: Any) -> bytes:
+        size = ctypes.c_size_t()
+        assert self.f[f"{self.API}Serialized{self.STATE}Size"](self.c, state, ctypes.byref(size)) == OK
+        buffer = ctypes.create_string_buffer(size.value)
+        assert self.f[f"{self.API}Serialize{self.STATE}"](self.c, state, buffer, size.value) == OK
+        return buffer.raw
+
+    def deserialize(self, blob: bytes) -> tuple[int, Any]:
+        state = ctypes.c_void_p()
+        status = self.f[f"{self.API}{self.DESERIALIZE}{self.STATE}"](
+            self.c, blob, len(blob), ctypes.byref(state)
+        )
+        return status, state
+
+    def close(self) -> None:
+        if self.c:
+            self.f[f"{self.API}FreeInstance"](self.c)
+            self.c = None
+
+    def __enter__(self: _Slave) -> _Slave:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+_Slave = TypeVar("_Slave", bound=FmiSlave)
+
+
+class NativeSlave(FmiSlave):
     """One instance of a native (or any FMI 2.0 co-simulation) FMU, statuses returned, messages recorded."""
 
     def __init__(
@@ -183,28 +280,7 @@ class NativeSlave:
     ) -> None:
         self.messages.append((status, decode_log(format_, argument)))
 
-    def errors(self) -> str:
-        """All messages logged with status error or worse, joined."""
-        return " | ".join(m for s, m in self.messages if s >= 3)
-
-    def last(self) -> tuple[int, str]:
-        return self.messages[-1] if self.messages else (-1, "")
-
-    def vr(self, name: str) -> int:
-        return self.vars[name].valueReference
-
-    def call(self, name: str, *args: Any) -> int:
-        return self.f[name](self.c, *args)
-
     # ---------------------------------------------------------------- values
-    def set(self, **values: Any) -> int:
-        """Set variables by name (one call per variable); the worst status."""
-        worst = 0
-        for name, value in values.items():
-            variable = self.vars[name]
-            worst = max(worst, self.set_vr(variable.type, [variable.valueReference], [value]))
-        return worst
-
     def set_vr(self, kind: str, vrs: list[int], values: list[Any]) -> int:
         n = len(vrs)
         refs = (ctypes.c_uint * n)(*vrs)
@@ -232,13 +308,6 @@ class NativeSlave:
             values = [v.decode() if v is not None else None for v in values]
         return status, values
 
-    def get(self, *names: str) -> list[Any]:
-        """Values by name (statuses ignored: see get_vr)."""
-        return [self.get_vr(self.vars[n].type, [self.vr(n)])[1][0] for n in names]
-
-    def reals(self, vrs: list[int]) -> list[float]:
-        return self.get_vr("Real", vrs)[1]
-
     # ---------------------------------------------------------------- life cycle
     def setup(self, start_time: float = 0.0) -> int:
         return self.f["fmi2SetupExperiment"](self.c, 0, 0.0, start_time, 0, 0.0)
@@ -259,45 +328,6 @@ class NativeSlave:
         if status == OK:
             self.t = (self.t if at is None else at) + dt
         return status
-
-    def reset(self) -> int:
-        self.t = 0.0
-        return self.f["fmi2Reset"](self.c)
-
-    # ---------------------------------------------------------------- state
-    def get_state(self) -> Any:
-        state = ctypes.c_void_p()
-        assert self.f["fmi2GetFMUstate"](self.c, ctypes.byref(state)) == OK
-        return state
-
-    def set_state(self, state: Any) -> int:
-        return self.f["fmi2SetFMUstate"](self.c, state)
-
-    def free_state(self, state: Any) -> int:
-        return self.f["fmi2FreeFMUstate"](self.c, ctypes.byref(state))
-
-    def serialize(self, state: Any) -> bytes:
-        size = ctypes.c_size_t()
-        assert self.f["fmi2SerializedFMUstateSize"](self.c, state, ctypes.byref(size)) == OK
-        buffer = ctypes.create_string_buffer(size.value)
-        assert self.f["fmi2SerializeFMUstate"](self.c, state, buffer, size.value) == OK
-        return buffer.raw
-
-    def deserialize(self, blob: bytes) -> tuple[int, Any]:
-        state = ctypes.c_void_p()
-        status = self.f["fmi2DeSerializeFMUstate"](self.c, blob, len(blob), ctypes.byref(state))
-        return status, state
-
-    def close(self) -> None:
-        if self.c:
-            self.f["fmi2FreeInstance"](self.c)
-            self.c = None
-
-    def __enter__(self) -> NativeSlave:
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
 
 
 # ---------------------------------------------------------------------------------------------- fuzzing
