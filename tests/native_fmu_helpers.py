@@ -15,6 +15,7 @@ import ctypes
 import shutil
 import tempfile
 import zipfile
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -37,6 +38,15 @@ def build_native(tmp_path_factory: Any, extra_flags: tuple[str, ...] = (), tag: 
             build_native_fmu(recipe, dest, extra_flags)
         _BUILT[key] = dest
     return _BUILT[key]
+
+
+def libraries(kind: Callable[[Path], Any], folder: Path, names: Iterable[str]) -> Iterator[dict[str, Any]]:
+    """A module fixture's body: ``folder/<name>.fmu`` of each name opened with ``kind`` (Library, Library3),
+    yielded by name and closed afterwards."""
+    out = {name: kind(folder / f"{name}.fmu") for name in names}
+    yield out
+    for lib in out.values():
+        lib.close()
 
 
 LOGGER = ctypes.CFUNCTYPE(

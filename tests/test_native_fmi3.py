@@ -32,7 +32,7 @@ from native_fmi3_helpers import (
     fmpy_loop,
     simulate_for_comparison,
 )
-from native_fmu_helpers import DISCARD, ERROR, OK, Library, NativeSlave, build_native
+from native_fmu_helpers import DISCARD, ERROR, OK, Library, NativeSlave, build_native, libraries
 from native_helpers import SANITIZE
 from test_reliability import CONTROLLER_INVALID, PLANT_INVALID, REFERENCE_INVALID
 
@@ -59,18 +59,12 @@ def fmi2_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def libs(fmi3_dir):
-    out = {name: Library3(fmi3_dir / f"{name}.fmu") for name in ALL}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library3, fmi3_dir, ALL)
 
 
 @pytest.fixture(scope="module")
 def libs2(fmi2_dir):
-    out = {name: Library(fmi2_dir / f"{name}.fmu") for name in LOOP}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library, fmi2_dir, LOOP)
 
 
 def _root(path: Path) -> tuple[ET.Element, list[str]]:

@@ -15,7 +15,7 @@ import fmpy
 import numpy as np
 import pytest
 from native_fmi3_helpers import INSTANCES, Library3, build_native_fmi3, fmpy_loop, simulate_for_comparison
-from native_fmu_helpers import build_native
+from native_fmu_helpers import build_native, libraries
 
 from cosim.native_build import RECIPES
 from cosim.scenario import CONNECTIONS
@@ -37,10 +37,7 @@ def fmi2_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def libs(fmi3_dir):
-    out = {name: Library3(fmi3_dir / f"{name}.fmu") for name in INSTANCES.values()}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library3, fmi3_dir, INSTANCES.values())
 
 
 # ---------------------------------------------------------------------------------------------- fmpy compile

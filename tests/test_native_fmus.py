@@ -17,7 +17,17 @@ import zipfile
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
-from native_fmu_helpers import DISCARD, ERROR, FMUS, OK, WARNING, Library, NativeSlave, build_native
+from native_fmu_helpers import (
+    DISCARD,
+    ERROR,
+    FMUS,
+    OK,
+    WARNING,
+    Library,
+    NativeSlave,
+    build_native,
+    libraries,
+)
 from test_reliability import CONTROLLER_INVALID, PLANT_INVALID, REFERENCE_INVALID
 
 from cosim.native_build import RECIPES, build_native_fmu, config_header, native_guid
@@ -34,18 +44,12 @@ def native_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def libs(native_dir):
-    out = {name: Library(native_dir / f"{name}.fmu") for name in FMUS}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library, native_dir, FMUS)
 
 
 @pytest.fixture(scope="module")
 def py_libs(fmu_dir):
-    out = {name: Library(fmu_dir / f"{name}.fmu") for name in FMUS}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library, fmu_dir, FMUS)
 
 
 def _description(path):

@@ -19,7 +19,7 @@ import zipfile
 
 import pytest
 import test_native_fmus as generic
-from native_fmu_helpers import DISCARD, ERROR, OK, Library, NativeSlave, build_native
+from native_fmu_helpers import DISCARD, ERROR, OK, Library, NativeSlave, build_native, libraries
 from native_helpers import SANITIZE
 from test_native_fmus_fuzz import HELPER, sanitizer_runtime
 
@@ -40,18 +40,12 @@ def native_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def libs(native_dir):
-    out = {name: Library(native_dir / f"{name}.fmu") for name in DRIVING}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library, native_dir, DRIVING)
 
 
 @pytest.fixture(scope="module")
 def py_libs(fmu_dir):
-    out = {name: Library(fmu_dir / f"{name}.fmu") for name in DRIVING}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library, fmu_dir, DRIVING)
 
 
 def _vrs(lib: Library, kind: str) -> list[int]:

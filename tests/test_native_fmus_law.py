@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from native_fmu_helpers import DISCARD, ERROR, FMUS, OK, Library, NativeSlave, build_native
+from native_fmu_helpers import DISCARD, ERROR, FMUS, OK, Library, NativeSlave, build_native, libraries
 
 from controller_fmu.observer_dsc import improved_parameters
 from cosim.master import simulate
@@ -34,18 +34,12 @@ def native_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def libs(native_dir):
-    out = {name: Library(native_dir / f"{name}.fmu") for name in FMUS}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library, native_dir, FMUS)
 
 
 @pytest.fixture(scope="module")
 def py_libs(fmu_dir):
-    out = {name: Library(fmu_dir / f"{name}.fmu") for name in FMUS}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library, fmu_dir, FMUS)
 
 
 # ---------------------------------------------------------------------------------------------- closed loops
