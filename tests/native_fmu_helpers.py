@@ -14,6 +14,7 @@ from __future__ import annotations
 import ctypes
 import shutil
 import tempfile
+import xml.etree.ElementTree as ET
 import zipfile
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -47,6 +48,12 @@ def libraries(kind: Callable[[Path], Any], folder: Path, names: Iterable[str]) -
     yield out
     for lib in out.values():
         lib.close()
+
+
+def description_root(fmu: Path) -> tuple[ET.Element, list[str]]:
+    """The root of an FMU's modelDescription.xml and the names of the archive's members."""
+    with zipfile.ZipFile(fmu) as archive:
+        return ET.fromstring(archive.read("modelDescription.xml")), archive.namelist()
 
 
 LOGGER = ctypes.CFUNCTYPE(

@@ -32,7 +32,16 @@ from native_fmi3_helpers import (
     fmpy_loop,
     simulate_for_comparison,
 )
-from native_fmu_helpers import DISCARD, ERROR, OK, Library, NativeSlave, build_native, libraries
+from native_fmu_helpers import (
+    DISCARD,
+    ERROR,
+    OK,
+    Library,
+    NativeSlave,
+    build_native,
+    description_root,
+    libraries,
+)
 from native_helpers import SANITIZE
 from test_reliability import CONTROLLER_INVALID, PLANT_INVALID, REFERENCE_INVALID
 
@@ -67,16 +76,11 @@ def libs2(fmi2_dir):
     yield from libraries(Library, fmi2_dir, LOOP)
 
 
-def _root(path: Path) -> tuple[ET.Element, list[str]]:
-    with zipfile.ZipFile(path) as archive:
-        return ET.fromstring(archive.read("modelDescription.xml")), archive.namelist()
-
-
 # ---------------------------------------------------------------------------------------------- interface
 @pytest.mark.parametrize("fmu", ALL)
 def test_model_description_is_the_fmi2_one_in_fmi3_terms(fmi3_dir, fmi2_dir, fmu) -> None:
-    three, members = _root(fmi3_dir / f"{fmu}.fmu")
-    two, _ = _root(fmi2_dir / f"{fmu}.fmu")
+    three, members = description_root(fmi3_dir / f"{fmu}.fmu")
+    two, _ = description_root(fmi2_dir / f"{fmu}.fmu")
     skip = {"guid", "instantiationToken", "fmiVersion"}
     assert {k: v for k, v in three.attrib.items() if k not in skip} == {
         k: v for k, v in two.attrib.items() if k not in skip

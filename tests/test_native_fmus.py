@@ -26,6 +26,7 @@ from native_fmu_helpers import (
     Library,
     NativeSlave,
     build_native,
+    description_root,
     libraries,
 )
 from test_reliability import CONTROLLER_INVALID, PLANT_INVALID, REFERENCE_INVALID
@@ -52,16 +53,11 @@ def py_libs(fmu_dir):
     yield from libraries(Library, fmu_dir, FMUS)
 
 
-def _description(path):
-    with zipfile.ZipFile(path) as archive:
-        return ET.fromstring(archive.read("modelDescription.xml")), archive.namelist()
-
-
 # ---------------------------------------------------------------------------------------------- interface
 @pytest.mark.parametrize("fmu", FMUS)
 def test_model_description_matches_the_python_flavour(native_dir, fmu_dir, fmu) -> None:
-    native, members = _description(native_dir / f"{fmu}.fmu")
-    python, _ = _description(fmu_dir / f"{fmu}.fmu")
+    native, members = description_root(native_dir / f"{fmu}.fmu")
+    python, _ = description_root(fmu_dir / f"{fmu}.fmu")
     skip = {"guid", "generationTool", "generationDateAndTime"}
     assert {k: v for k, v in native.attrib.items() if k not in skip} == {
         k: v for k, v in python.attrib.items() if k not in skip
