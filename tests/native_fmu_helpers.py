@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
+import pytest
 from fmpy import read_model_description
 
 from cosim.native_build import RECIPES, build_native_fmu
@@ -54,6 +55,35 @@ def description_root(fmu: Path) -> tuple[ET.Element, list[str]]:
     """The root of an FMU's modelDescription.xml and the names of the archive's members."""
     with zipfile.ZipFile(fmu) as archive:
         return ET.fromstring(archive.read("modelDescription.xml")), archive.namelist()
+
+
+def run_each_ssp(
+    ssps: dict[str, Path], folder: Path, stop: str, parameter_set: str | None = None
+) -> dict[str, Any]:
+    """``fdsc run`` of each SSP for ``stop`` seconds (with ``parameter_set``): its CSV results, by flavour."""
+    from cosim.cli import main as fdsc
+    from cosim.results import read_csv
+
+    results = {}
+    for flavour, ssp in ssps.items():
+        output = folder / f"{flavour}.csv"
+        args = ["run", str(ssp), "--stop-time", stop, "--output", str(output), "--quiet"]
+        if parameter_set:
+            args += ["--parameter-set", parameter_set]
+        assert fdsc(args) == 0
+        results[flavour] = read_csv(output)
+    return results
+
+
+def ecos_simulation() -> Any:
+    """ecospy's EcosSimulation, or the test is skipped (ecospy missing, or its library cannot be loaded)."""
+    try:
+        from ecospy import EcosSimulation
+    except ImportError as exc:
+        pytest.skip(f"ecospy is not installed ({exc}): pip install ecospy")
+    except OSError as exc:  # libecosc.so needs Debian's libtbb12
+        pytest.skip(f"ecospy's library cannot be loaded ({exc}): apt-get install libtbb12")
+    return EcosSimulation
 
 
 LOGGER = ctypes.CFUNCTYPE(

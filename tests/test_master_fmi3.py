@@ -18,7 +18,7 @@ from cosim.results import read_csv
 from cosim.scenario import COMPONENTS, paper_system
 from cosim.ssp import build_ssp, load_ssp
 from cosim.validate import describe, validate_paths
-from tests.native_fmu_helpers import build_native
+from tests.native_fmu_helpers import build_native, run_each_ssp
 
 STEMS = dict(COMPONENTS)
 
@@ -152,14 +152,7 @@ def ssps(native_dir, fmi3_dir, tmp_path_factory) -> dict[str, Path]:
     "parameter_set,stop", [(None, "10"), ("improved_controller", "2"), ("recorded_profile", "2")]
 )
 def test_fdsc_run_on_the_fmi3_ssp_equals_the_fmi2_native_ssp(ssps, tmp_path, parameter_set, stop) -> None:
-    results = {}
-    for flavour, ssp in ssps.items():
-        output = tmp_path / f"{flavour}.csv"
-        args = ["run", str(ssp), "--stop-time", stop, "--output", str(output), "--quiet"]
-        if parameter_set:
-            args += ["--parameter-set", parameter_set]
-        assert fdsc(args) == 0
-        results[flavour] = read_csv(output)
+    results = run_each_ssp(ssps, tmp_path, stop, parameter_set)
     two, three = results["fmi2"], results["fmi3"]
     assert three.columns == two.columns and len(three.columns) > 40
     assert three.rows.shape == (int(stop) * 1000 + 1, len(two.columns))

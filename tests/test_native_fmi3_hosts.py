@@ -15,7 +15,7 @@ import fmpy
 import numpy as np
 import pytest
 from native_fmi3_helpers import INSTANCES, Library3, build_native_fmi3, fmpy_loop, simulate_for_comparison
-from native_fmu_helpers import build_native, libraries
+from native_fmu_helpers import build_native, ecos_simulation, libraries
 
 from cosim.native_build import RECIPES
 from cosim.scenario import CONNECTIONS
@@ -179,12 +179,7 @@ def test_ecos_runs_the_fmi3_loop_as_the_fmi2_one(fmi3_dir, fmi2_dir) -> None:
     """Ecos (fmi4c) loads the FMI 3.0 FMUs; its Jacobi loop equals its FMI 2.0 run bit for bit and our
     master's ``--coupling jacobi`` to 1e-12 m. (fmi4c prints 'Function "fmi3GetVersion" is not provided by
     this FMU.' while loading each FMU, from its placeholder table: the FMU exports fmi3GetVersion.)"""
-    try:
-        import ecospy  # noqa: F401
-    except ImportError as exc:
-        pytest.skip(f"ecospy is not installed ({exc}): pip install ecospy")
-    except OSError as exc:  # libecosc.so needs Debian's libtbb12
-        pytest.skip(f"ecospy's library cannot be loaded ({exc}): apt-get install libtbb12")
+    ecos_simulation()
     from cosim.master import simulate
     from cosim.scenario import paper_system
 

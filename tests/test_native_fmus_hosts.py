@@ -14,12 +14,10 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from native_fmu_helpers import FMUS, OK, Library, NativeSlave, build_native
+from native_fmu_helpers import FMUS, OK, Library, NativeSlave, build_native, ecos_simulation, run_each_ssp
 
 from cosim.build import build_all
-from cosim.cli import main as fdsc
 from cosim.master import MasterError, System, simulate
-from cosim.results import read_csv
 from cosim.scenario import COMPONENTS, CONNECTIONS, paper_system
 from cosim.ssp import build_ssp, load_ssp
 
@@ -55,14 +53,7 @@ def ssps(fmu_dir, native_dir, tmp_path_factory) -> dict[str, Path]:
 # ---------------------------------------------------------------------------------------------- our master
 @pytest.mark.parametrize("parameter_set,stop", [(None, "10"), ("dsc_only", "2"), ("heavy_driver_1500N", "2")])
 def test_fdsc_run_gives_the_same_columns_on_both_ssps(ssps, tmp_path, parameter_set, stop) -> None:
-    results = {}
-    for flavour, ssp in ssps.items():
-        output = tmp_path / f"{flavour}.csv"
-        args = ["run", str(ssp), "--stop-time", stop, "--output", str(output), "--quiet"]
-        if parameter_set:
-            args += ["--parameter-set", parameter_set]
-        assert fdsc(args) == 0
-        results[flavour] = read_csv(output)
+    results = run_each_ssp(ssps, tmp_path, stop, parameter_set)
     python, native = results["python"], results["native"]
     assert native.columns == python.columns and len(native.columns) > 40
     assert native.rows.shape == python.rows.shape == (int(stop) * 1000 + 1, len(python.columns))
@@ -164,12 +155,7 @@ def test_libcosim_on_the_native_ssp_equals_fdsc_run_jacobi(ssps) -> None:
 # ---------------------------------------------------------------------------------------------- Ecos
 @pytest.mark.outside_tool
 def test_ecos_on_the_native_ssp_equals_fdsc_run_jacobi(ssps) -> None:
-    try:
-        from ecospy import EcosSimulation
-    except ImportError as exc:
-        pytest.skip(f"ecospy is not installed ({exc}): pip install ecospy")
-    except OSError as exc:  # libecosc.so needs Debian's libtbb12
-        pytest.skip(f"ecospy's library cannot be loaded ({exc}): apt-get install libtbb12")
+    EcosSimulation = ecos_simulation()
     step, stop = 1e-3, 2.0
     n = int(round(stop / step))
     sim = EcosSimulation(step_size=step, ssp_path=str(ssps["native"]))

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from native_fmu_helpers import ecos_simulation
 
 from cosim.build import build_all
 from cosim.master import simulate
@@ -99,13 +100,7 @@ def test_every_reading_of_the_bindings_gives_the_same_default(built) -> None:
 # ---------------------------------------------------------------------------------------------- Ecos
 @pytest.fixture(scope="module")
 def ecos():
-    try:
-        from ecospy import EcosSimulation
-    except ImportError as exc:
-        pytest.skip(f"ecospy is not installed ({exc}): pip install ecospy")
-    except OSError as exc:  # libecosc.so needs Debian's libtbb12
-        pytest.skip(f"ecospy's library cannot be loaded ({exc}): apt-get install libtbb12")
-    return EcosSimulation
+    return ecos_simulation()
 
 
 def run_ecos(EcosSimulation, ssp: Path, parameter_set: str | None, stop: float = STOP) -> np.ndarray:
