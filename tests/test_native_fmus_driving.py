@@ -19,7 +19,16 @@ import zipfile
 
 import pytest
 import test_native_fmus as generic
-from native_fmu_helpers import DISCARD, ERROR, OK, Library, NativeSlave, build_native, libraries
+from native_fmu_helpers import (
+    DISCARD,
+    ERROR,
+    OK,
+    Library,
+    NativeSlave,
+    build_native,
+    description_root,
+    libraries,
+)
 from native_helpers import SANITIZE
 from test_native_fmus_fuzz import HELPER, sanitizer_runtime
 
@@ -62,8 +71,8 @@ def _outputs(s: NativeSlave) -> tuple:
 def test_interface_equals_the_python_flavour(native_dir, fmu_dir, libs, py_libs, fmu) -> None:
     """modelDescription, validator, exported symbols and libraries, read-only data, start values."""
     assert [r.name for r in RECIPES][-2:] == list(DRIVING)
-    native, members = generic._description(native_dir / f"{fmu}.fmu")
-    python, _ = generic._description(fmu_dir / f"{fmu}.fmu")
+    native, members = description_root(native_dir / f"{fmu}.fmu")
+    python, _ = description_root(fmu_dir / f"{fmu}.fmu")
     skip = {"guid", "generationTool", "generationDateAndTime"}
     assert {k: v for k, v in native.attrib.items() if k not in skip} == {
         k: v for k, v in python.attrib.items() if k not in skip
