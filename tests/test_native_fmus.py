@@ -17,7 +17,18 @@ import zipfile
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
-from native_fmu_helpers import DISCARD, ERROR, FMUS, OK, WARNING, Library, NativeSlave, build_native
+from native_fmu_helpers import (
+    DISCARD,
+    ERROR,
+    FMUS,
+    OK,
+    WARNING,
+    Library,
+    NativeSlave,
+    build_native,
+    description_root,
+    libraries,
+)
 from test_reliability import CONTROLLER_INVALID, PLANT_INVALID, REFERENCE_INVALID
 
 from cosim.native_build import RECIPES, build_native_fmu, config_header, native_guid
@@ -34,30 +45,19 @@ def native_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def libs(native_dir):
-    out = {name: Library(native_dir / f"{name}.fmu") for name in FMUS}
-    yield out
-    for lib in out.values():
-        lib.close()
+    yield from libraries(Library, native_dir, FMUS)
 
 
 @pytest.fixture(scope="module")
 def py_libs(fmu_dir):
-    out = {name: Library(fmu_dir / f"{name}.fmu") for name in FMUS}
-    yield out
-    for lib in out.values():
-        lib.close()
-
-
-def _description(path):
-    with zipfile.ZipFile(path) as archive:
-        return ET.fromstring(archive.read("modelDescription.xml")), archive.namelist()
+    yield from libraries(Library, fmu_dir, FMUS)
 
 
 # ---------------------------------------------------------------------------------------------- interface
 @pytest.mark.parametrize("fmu", FMUS)
 def test_model_description_matches_the_python_flavour(native_dir, fmu_dir, fmu) -> None:
-    native, members = _description(native_dir / f"{fmu}.fmu")
-    python, _ = _description(fmu_dir / f"{fmu}.fmu")
+    native, members = description_root(native_dir / f"{fmu}.fmu")
+    python, _ = description_root(fmu_dir / f"{fmu}.fmu")
     skip = {"guid", "generationTool", "generationDateAndTime"}
     assert {k: v for k, v in native.attrib.items() if k not in skip} == {
         k: v for k, v in python.attrib.items() if k not in skip

@@ -120,6 +120,13 @@ FDSC_INTERNAL void fdsc_log(FdscInstance *instance, FdscStatus status, const cha
 #endif
     ;
 
+/* FMI's SetDebugLogging: logging_on (0 or 1) is taken; a category other than the five logStatus* and logAll
+ * ones is logged and answered with FDSC_ERROR. */
+FDSC_INTERNAL FdscStatus fdsc_set_debug_logging(FdscInstance *instance, int logging_on, size_t n,
+                                                const char *const categories[]);
+/* A function the FMU does not provide: logs "<function> is not supported by <model>: <why>", FDSC_ERROR. */
+FDSC_INTERNAL FdscStatus fdsc_unsupported(FdscInstance *instance, const char *function, const char *why);
+
 /* Life cycle, as fmu_support/slave.py: every misuse is logged and answered with FDSC_ERROR. */
 FDSC_INTERNAL FdscStatus fdsc_setup_experiment(FdscInstance *instance, double start_time);
 FDSC_INTERNAL FdscStatus fdsc_enter_initialization(FdscInstance *instance);
@@ -146,6 +153,17 @@ FDSC_INTERNAL FdscStatus fdsc_state_save(FdscInstance *instance, unsigned char *
 FDSC_INTERNAL FdscStatus fdsc_state_check(FdscInstance *instance, const unsigned char *blob, size_t size,
                                           const char *caller);
 FDSC_INTERNAL FdscStatus fdsc_state_restore(FdscInstance *instance, const unsigned char *blob, size_t size);
+
+/* The FMI functions on FMU state handles (Get/Set/Free, SerializedSize, Serialize, Deserialize): a state is
+ * an opaque tagged handle (void *) owning one blob; misuse is logged in the calling FMI function's name. */
+FDSC_INTERNAL FdscStatus fdsc_state_get(FdscInstance *instance, void **state);
+FDSC_INTERNAL FdscStatus fdsc_state_set(FdscInstance *instance, void *state);
+FDSC_INTERNAL FdscStatus fdsc_state_free(FdscInstance *instance, void **state);
+FDSC_INTERNAL FdscStatus fdsc_state_size(FdscInstance *instance, void *state, size_t *size);
+FDSC_INTERNAL FdscStatus fdsc_state_serialize(FdscInstance *instance, void *state, unsigned char *buffer,
+                                              size_t size);
+FDSC_INTERNAL FdscStatus fdsc_state_deserialize(FdscInstance *instance, const unsigned char *buffer, size_t size,
+                                                void **state);
 
 /* -------------------------------------------------------------------- helpers for the model adapters */
 #define FDSC_REAL_VALUE(instance, vr) ((instance)->values[(vr)].real)

@@ -9,9 +9,6 @@
  */
 #include "fdsc_fp.h"
 
-#include <stdlib.h>
-#include <string.h>
-
 #include "fdsc_instance.h"
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
@@ -28,21 +25,8 @@
 /* fmi3Int32 arrays are handed to the layer's int arrays as they are */
 typedef char fdsc_int32_is_int[sizeof(fmi3Int32) == sizeof(int) ? 1 : -1];
 
-/* An FMU state as handed to the host: a tag and the serialized blob of fdsc_instance.c. */
-typedef struct {
-    uint32_t tag;
-    size_t size;
-    unsigned char *blob;
-} FdscFmuState;
-
-#define STATE_TAG 0x46445333u /* "FDS3" */
-
 static fmi3Status unsupported(fmi3Instance c, const char *function, const char *why) {
-    if (!c) {
-        return fmi3Error;
-    }
-    fdsc_log(INSTANCE(c), FDSC_ERROR, "%s is not supported by %s: %s", function, FDSC_MODEL_NAME, why);
-    return fmi3Error;
+    return c ? (fmi3Status)fdsc_unsupported(INSTANCE(c), function, why) : fmi3Error;
 }
 
 /* The layer's messages to the FMI 3.0 logger (no instance name, no format). */
@@ -77,30 +61,8 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    static const char *const known[] = {"logStatusWarning", "logStatusDiscard", "logStatusError",
-                                        "logStatusFatal", "logAll"};
-    size_t i, k;
-    fmi3Status status = fmi3OK;
-    if (!c) {
-        return fmi3Error;
-    }
-    if (nCategories > 0 && !categories) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3SetDebugLogging: the category array is NULL");
-        return fmi3Error;
-    }
-    for (i = 0; i < nCategories; i++) {
-        int found = 0;
-        for (k = 0; k < sizeof known / sizeof known[0]; k++) {
-            found |= categories[i] && strcmp(categories[i], known[k]) == 0;
-        }
-        if (!found) {
-            fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3SetDebugLogging: unknown log category %s",
-                     categories[i] ? categories[i] : "NULL");
-            status = fmi3Error;
-        }
-    }
-    INSTANCE(c)->logging_on = loggingOn;
-    return status;
+    return c ? (fmi3Status)fdsc_set_debug_logging(INSTANCE(c), loggingOn ? 1 : 0, nCategories, categories)
+             : fmi3Error;
 }
 
 static void refuse_interface(fmi3LogMessageCallback logMessage, fmi3InstanceEnvironment environment,
@@ -259,48 +221,42 @@ fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
     return (fmi3Status)fdsc_set_integer(INSTANCE(c), vr, nvr, (const int *)values);
 }
 
-fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
-                          size_t nValues) {
+/* fmi3Boolean (bool) arrays through the layer's int arrays, CHUNK at a time: get into got[] or set from put[] */
+static fmi3Status booleans(fmi3Instance c, int get, const char *function, const fmi3ValueReference vr[], size_t nvr,
+                           fmi3Boolean got[], const fmi3Boolean put[], size_t nValues) {
     int buffer[CHUNK];
     size_t at, k, n;
     FdscStatus status = FDSC_OK, one;
-    if (!c || not_scalars(c, "fmi3GetBoolean", nvr, nValues)) {
+    if (!c || not_scalars(c, function, nvr, nValues)) {
         return fmi3Error;
     }
-    if (nvr > 0 && (!vr || !values)) {
-        return (fmi3Status)fdsc_get_boolean(INSTANCE(c), vr, nvr, NULL); /* the layer's refusal */
+    if (nvr > 0 && (!vr || (get ? !got : !put))) { /* the layer's refusal */
+        return (fmi3Status)(get ? fdsc_get_boolean(INSTANCE(c), vr, nvr, NULL)
+                                : fdsc_set_boolean(INSTANCE(c), vr, nvr, NULL));
     }
     for (at = 0; at < nvr; at += n) {
         n = nvr - at < CHUNK ? nvr - at : CHUNK;
-        one = fdsc_get_boolean(INSTANCE(c), vr + at, n, buffer);
+        for (k = 0; !get && k < n; k++) {
+            buffer[k] = put[at + k] ? 1 : 0;
+        }
+        one = get ? fdsc_get_boolean(INSTANCE(c), vr + at, n, buffer)
+                  : fdsc_set_boolean(INSTANCE(c), vr + at, n, buffer);
         status = one > status ? one : status;
-        for (k = 0; k < n; k++) {
-            values[at + k] = buffer[k] != 0;
+        for (k = 0; get && k < n; k++) {
+            got[at + k] = buffer[k] != 0;
         }
     }
     return (fmi3Status)status;
 }
 
+fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
+                          size_t nValues) {
+    return booleans(c, 1, "fmi3GetBoolean", vr, nvr, values, NULL, nValues);
+}
+
 fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[],
                           size_t nValues) {
-    int buffer[CHUNK];
-    size_t at, k, n;
-    FdscStatus status = FDSC_OK, one;
-    if (!c || not_scalars(c, "fmi3SetBoolean", nvr, nValues)) {
-        return fmi3Error;
-    }
-    if (nvr > 0 && (!vr || !values)) {
-        return (fmi3Status)fdsc_set_boolean(INSTANCE(c), vr, nvr, NULL); /* the layer's refusal */
-    }
-    for (at = 0; at < nvr; at += n) {
-        n = nvr - at < CHUNK ? nvr - at : CHUNK;
-        for (k = 0; k < n; k++) {
-            buffer[k] = values[at + k] ? 1 : 0;
-        }
-        one = fdsc_set_boolean(INSTANCE(c), vr + at, n, buffer);
-        status = one > status ? one : status;
-    }
-    return (fmi3Status)status;
+    return booleans(c, 0, "fmi3SetBoolean", vr, nvr, NULL, values, nValues);
 }
 
 fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3String values[],
@@ -401,182 +357,63 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
 }
 
 /* ----------------------------------------------------------------------------------------- state */
-static FdscFmuState *as_state(fmi3Instance c, fmi3FMUState state, const char *function) {
-    FdscFmuState *s = (FdscFmuState *)state;
-    if (!s || s->tag != STATE_TAG) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "%s: the state does not belong to this FMU", function);
-        return NULL;
-    }
-    return s;
-}
-
-static void free_state(FdscFmuState *s) {
-    if (s) {
-        s->tag = 0;
-        free(s->blob);
-        free(s);
-    }
-}
-
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
-    FdscFmuState *s;
-    unsigned char *blob;
-    size_t size;
-    if (!c) {
-        return fmi3Error;
-    }
-    if (!FMUState) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3GetFMUState: FMUState is NULL");
-        return fmi3Error;
-    }
-    if (fdsc_state_save(INSTANCE(c), &blob, &size) != FDSC_OK) {
-        return fmi3Error;
-    }
-    s = (FdscFmuState *)*FMUState;
-    if (s && s->tag == STATE_TAG) { /* reuse the host's earlier state */
-        free(s->blob);
-    } else {
-        s = (FdscFmuState *)malloc(sizeof *s);
-        if (!s) {
-            free(blob);
-            fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3GetFMUState: out of memory");
-            return fmi3Error;
-        }
-    }
-    s->tag = STATE_TAG;
-    s->blob = blob;
-    s->size = size;
-    *FMUState = (fmi3FMUState)s;
-    return fmi3OK;
+    return c ? (fmi3Status)fdsc_state_get(INSTANCE(c), (void **)FMUState) : fmi3Error;
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
-    FdscFmuState *s;
-    if (!c) {
-        return fmi3Error;
-    }
-    s = as_state(c, FMUState, "fmi3SetFMUState");
-    if (!s) {
-        return fmi3Error;
-    }
-    return (fmi3Status)fdsc_state_restore(INSTANCE(c), s->blob, s->size);
+    return c ? (fmi3Status)fdsc_state_set(INSTANCE(c), FMUState) : fmi3Error;
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
-    if (!c) {
-        return fmi3Error;
-    }
-    if (!FMUState) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3FreeFMUState: FMUState is NULL");
-        return fmi3Error;
-    }
-    if (*FMUState && !as_state(c, *FMUState, "fmi3FreeFMUState")) {
-        return fmi3Error;
-    }
-    free_state((FdscFmuState *)*FMUState);
-    *FMUState = NULL;
-    return fmi3OK;
+    return c ? (fmi3Status)fdsc_state_free(INSTANCE(c), (void **)FMUState) : fmi3Error;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
-    FdscFmuState *s;
-    if (!c) {
-        return fmi3Error;
-    }
-    s = as_state(c, FMUState, "fmi3SerializedFMUStateSize");
-    if (!s || !size) {
-        return fmi3Error;
-    }
-    *size = s->size;
-    return fmi3OK;
+    return c ? (fmi3Status)fdsc_state_size(INSTANCE(c), FMUState, size) : fmi3Error;
 }
 
-fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
-    FdscFmuState *s;
-    if (!c) {
-        return fmi3Error;
-    }
-    s = as_state(c, FMUState, "fmi3SerializeFMUState");
-    if (!s) {
-        return fmi3Error;
-    }
-    if (!serializedState || size < s->size) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3SerializeFMUState: the buffer holds %lu bytes, the state needs %lu",
-                 (unsigned long)(serializedState ? size : 0), (unsigned long)s->size);
-        return fmi3Error;
-    }
-    memcpy(serializedState, s->blob, s->size);
-    return fmi3OK;
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[],
+                                 size_t size) {
+    return c ? (fmi3Status)fdsc_state_serialize(INSTANCE(c), FMUState, (unsigned char *)serializedState, size)
+             : fmi3Error;
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    FdscFmuState *s;
-    unsigned char *blob;
-    if (!c) {
-        return fmi3Error;
-    }
-    if (!FMUState) {
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3DeserializeFMUState: FMUState is NULL");
-        return fmi3Error;
-    }
-    if (fdsc_state_check(INSTANCE(c), (const unsigned char *)serializedState, size, "fmi3DeserializeFMUState") !=
-        FDSC_OK) {
-        return fmi3Error;
-    }
-    blob = (unsigned char *)malloc(size);
-    s = (FdscFmuState *)malloc(sizeof *s);
-    if (!blob || !s) {
-        free(blob);
-        free(s);
-        fdsc_log(INSTANCE(c), FDSC_ERROR, "fmi3DeserializeFMUState: out of memory");
-        return fmi3Error;
-    }
-    memcpy(blob, serializedState, size);
-    s->tag = STATE_TAG;
-    s->blob = blob;
-    s->size = size;
-    *FMUState = (fmi3FMUState)s;
-    return fmi3OK;
+    return c ? (fmi3Status)fdsc_state_deserialize(INSTANCE(c), (const unsigned char *)serializedState, size,
+                                                   (void **)FMUState)
+             : fmi3Error;
 }
 
 /* ------------------------------------------------------------------------------------ derivatives */
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
-                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns;
-    (void)nUnknowns;
-    (void)knowns;
-    (void)nKnowns;
-    (void)seed;
-    (void)nSeed;
-    (void)sensitivity;
-    (void)nSensitivity;
-    return unsupported(c, "fmi3GetDirectionalDerivative", "providesDirectionalDerivatives is false");
-}
+#define NO_DERIVATIVES(function, why)                                                                        \
+    fmi3Status function(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,               \
+                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],         \
+                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {                      \
+        (void)unknowns;                                                                                       \
+        (void)nUnknowns;                                                                                      \
+        (void)knowns;                                                                                         \
+        (void)nKnowns;                                                                                        \
+        (void)seed;                                                                                           \
+        (void)nSeed;                                                                                          \
+        (void)sensitivity;                                                                                    \
+        (void)nSensitivity;                                                                                   \
+        return unsupported(c, #function, why);                                                                \
+    }
 
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
-                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns;
-    (void)nUnknowns;
-    (void)knowns;
-    (void)nKnowns;
-    (void)seed;
-    (void)nSeed;
-    (void)sensitivity;
-    (void)nSensitivity;
-    return unsupported(c, "fmi3GetAdjointDerivative", "providesAdjointDerivatives is false");
-}
+NO_DERIVATIVES(fmi3GetDirectionalDerivative, "providesDirectionalDerivatives is false")
+NO_DERIVATIVES(fmi3GetAdjointDerivative, "providesAdjointDerivatives is false")
 
 /* ---------------------------------------------------------------------- configuration and clocks */
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) {
-    return unsupported(c, "fmi3EnterConfigurationMode", "it has no structural parameters");
-}
+/* the functions of one argument, the instance, that do not apply */
+#define REFUSED(function, why)                                                                               \
+    fmi3Status function(fmi3Instance c) { return unsupported(c, #function, why); }
+#define NO_EVENT_MODE "it has no event mode (hasEventMode is false)"
+#define NO_CLOCKS "it has no clocks"
 
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) {
-    return unsupported(c, "fmi3ExitConfigurationMode", "it has no structural parameters");
-}
+REFUSED(fmi3EnterConfigurationMode, "it has no structural parameters")
+REFUSED(fmi3ExitConfigurationMode, "it has no structural parameters")
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                                   fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
@@ -584,7 +421,7 @@ fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[],
     (void)nvr;
     (void)intervals;
     (void)qualifiers;
-    return unsupported(c, "fmi3GetIntervalDecimal", "it has no clocks");
+    return unsupported(c, "fmi3GetIntervalDecimal", NO_CLOCKS);
 }
 
 fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
@@ -595,62 +432,36 @@ fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[]
     (void)counters;
     (void)resolutions;
     (void)qualifiers;
-    return unsupported(c, "fmi3GetIntervalFraction", "it has no clocks");
+    return unsupported(c, "fmi3GetIntervalFraction", NO_CLOCKS);
 }
 
-fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[]) {
-    (void)vr;
-    (void)nvr;
-    (void)shifts;
-    return unsupported(c, "fmi3GetShiftDecimal", "it has no clocks");
-}
+/* the clock functions of one array of Float64 (decimal) or two of UInt64 (fraction) */
+#define NO_CLOCK_DECIMAL(function, constness)                                                                \
+    fmi3Status function(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,                           \
+                        constness fmi3Float64 values[]) {                                                     \
+        (void)vr;                                                                                             \
+        (void)nvr;                                                                                            \
+        (void)values;                                                                                         \
+        return unsupported(c, #function, NO_CLOCKS);                                                          \
+    }
+#define NO_CLOCK_FRACTION(function, constness)                                                               \
+    fmi3Status function(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,                           \
+                        constness fmi3UInt64 counters[], constness fmi3UInt64 resolutions[]) {                \
+        (void)vr;                                                                                             \
+        (void)nvr;                                                                                            \
+        (void)counters;                                                                                       \
+        (void)resolutions;                                                                                    \
+        return unsupported(c, #function, NO_CLOCKS);                                                          \
+    }
 
-fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
-                                fmi3UInt64 resolutions[]) {
-    (void)vr;
-    (void)nvr;
-    (void)counters;
-    (void)resolutions;
-    return unsupported(c, "fmi3GetShiftFraction", "it has no clocks");
-}
+NO_CLOCK_DECIMAL(fmi3GetShiftDecimal, MUTABLE)
+NO_CLOCK_FRACTION(fmi3GetShiftFraction, MUTABLE)
+NO_CLOCK_DECIMAL(fmi3SetIntervalDecimal, CONST)
+NO_CLOCK_FRACTION(fmi3SetIntervalFraction, CONST)
+NO_CLOCK_DECIMAL(fmi3SetShiftDecimal, CONST)
+NO_CLOCK_FRACTION(fmi3SetShiftFraction, CONST)
 
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                                  const fmi3Float64 intervals[]) {
-    (void)vr;
-    (void)nvr;
-    (void)intervals;
-    return unsupported(c, "fmi3SetIntervalDecimal", "it has no clocks");
-}
-
-fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                                   const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    (void)vr;
-    (void)nvr;
-    (void)counters;
-    (void)resolutions;
-    return unsupported(c, "fmi3SetIntervalFraction", "it has no clocks");
-}
-
-fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                               const fmi3Float64 shifts[]) {
-    (void)vr;
-    (void)nvr;
-    (void)shifts;
-    return unsupported(c, "fmi3SetShiftDecimal", "it has no clocks");
-}
-
-fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
-                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
-    (void)vr;
-    (void)nvr;
-    (void)counters;
-    (void)resolutions;
-    return unsupported(c, "fmi3SetShiftFraction", "it has no clocks");
-}
-
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) {
-    return unsupported(c, "fmi3EvaluateDiscreteStates", "it has no event mode (hasEventMode is false)");
-}
+REFUSED(fmi3EvaluateDiscreteStates, NO_EVENT_MODE)
 
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesNeedUpdate,
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
@@ -662,15 +473,25 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
     (void)valuesOfContinuousStatesChanged;
     (void)nextEventTimeDefined;
     (void)nextEventTime;
-    return unsupported(c, "fmi3UpdateDiscreteStates", "it has no event mode (hasEventMode is false)");
+    return unsupported(c, "fmi3UpdateDiscreteStates", NO_EVENT_MODE);
 }
 
 /* ------------------------------------------------------------------------------- model exchange */
 #define NOT_MODEL_EXCHANGE "it is a co-simulation FMU (no model exchange)"
+/* the model-exchange functions of one Float64 array, or of one count */
+#define NO_STATE_ARRAY(function, constness)                                                                  \
+    fmi3Status function(fmi3Instance c, constness fmi3Float64 values[], size_t nValues) {                    \
+        (void)values;                                                                                         \
+        (void)nValues;                                                                                        \
+        return unsupported(c, #function, NOT_MODEL_EXCHANGE);                                                 \
+    }
+#define NO_COUNT(function)                                                                                   \
+    fmi3Status function(fmi3Instance c, size_t *count) {                                                     \
+        (void)count;                                                                                          \
+        return unsupported(c, #function, NOT_MODEL_EXCHANGE);                                                 \
+    }
 
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) {
-    return unsupported(c, "fmi3EnterContinuousTimeMode", NOT_MODEL_EXCHANGE);
-}
+REFUSED(fmi3EnterContinuousTimeMode, NOT_MODEL_EXCHANGE)
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
@@ -685,45 +506,13 @@ fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
     return unsupported(c, "fmi3SetTime", NOT_MODEL_EXCHANGE);
 }
 
-fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates;
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3SetContinuousStates", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[], size_t nContinuousStates) {
-    (void)derivatives;
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3GetContinuousStateDerivatives", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    (void)eventIndicators;
-    (void)nEventIndicators;
-    return unsupported(c, "fmi3GetEventIndicators", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates;
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3GetContinuousStates", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nContinuousStates) {
-    (void)nominals;
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3GetNominalsOfContinuousStates", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators) {
-    (void)nEventIndicators;
-    return unsupported(c, "fmi3GetNumberOfEventIndicators", NOT_MODEL_EXCHANGE);
-}
-
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousStates) {
-    (void)nContinuousStates;
-    return unsupported(c, "fmi3GetNumberOfContinuousStates", NOT_MODEL_EXCHANGE);
-}
+NO_STATE_ARRAY(fmi3SetContinuousStates, CONST)
+NO_STATE_ARRAY(fmi3GetContinuousStateDerivatives, MUTABLE)
+NO_STATE_ARRAY(fmi3GetEventIndicators, MUTABLE)
+NO_STATE_ARRAY(fmi3GetContinuousStates, MUTABLE)
+NO_STATE_ARRAY(fmi3GetNominalsOfContinuousStates, MUTABLE)
+NO_COUNT(fmi3GetNumberOfEventIndicators)
+NO_COUNT(fmi3GetNumberOfContinuousStates)
 
 /* ------------------------------------------------------------------------------------ co-simulation */
 fmi3Status fmi3EnterStepMode(fmi3Instance c) {
