@@ -27,6 +27,14 @@ from cosim.native_build import RECIPES, build_native_fmu
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 FMUS = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
+PITCH_FAILURE = {
+    "plant.k_stop": 1.0,
+    "plant.c_stop": 0.0,
+    "reference.alpha_amplitude": 1.0,
+    "reference.beta_amplitude": 1.0,
+    "reference.ramp_time": 0.0,
+}
+"""Paper-loop parameters under which the plant refuses a step mid-run (the legs describe no pitch angle)."""
 
 _BUILT: dict[tuple[str, tuple[str, ...]], Path] = {}
 

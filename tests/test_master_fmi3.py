@@ -18,7 +18,7 @@ from cosim.results import read_csv
 from cosim.scenario import COMPONENTS, paper_system
 from cosim.ssp import build_ssp, load_ssp
 from cosim.validate import describe, validate_paths
-from tests.native_fmu_helpers import build_native, run_each_ssp
+from tests.native_fmu_helpers import PITCH_FAILURE, build_native, run_each_ssp
 
 STEMS = dict(COMPONENTS)
 
@@ -107,13 +107,7 @@ def test_checkpoint_and_resume_through_fmi3_state_serialization(fmi3_dir, native
 def test_a_failed_run_reports_the_same_error_as_fmi2_and_keeps_its_rows(
     native_dir, fmi3_dir, tmp_path
 ) -> None:
-    parameters = {
-        "plant.k_stop": 1.0,
-        "plant.c_stop": 0.0,
-        "reference.alpha_amplitude": 1.0,
-        "reference.beta_amplitude": 1.0,
-        "reference.ramp_time": 0.0,
-    }
+    parameters = PITCH_FAILURE
     errors = {}
     for flavour, folder in (("fmi2", native_dir), ("fmi3", fmi3_dir)):
         output = tmp_path / f"{flavour}.csv"

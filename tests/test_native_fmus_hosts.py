@@ -14,7 +14,16 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from native_fmu_helpers import FMUS, OK, Library, NativeSlave, build_native, ecos_simulation, run_each_ssp
+from native_fmu_helpers import (
+    FMUS,
+    OK,
+    PITCH_FAILURE,
+    Library,
+    NativeSlave,
+    build_native,
+    ecos_simulation,
+    run_each_ssp,
+)
 
 from cosim.build import build_all
 from cosim.master import MasterError, System, simulate
@@ -81,13 +90,7 @@ def test_both_flavours_side_by_side_in_one_process(fmu_dir, native_dir) -> None:
 
 def test_a_failed_run_reports_the_same_error_with_native_fmus(fmu_dir, native_dir) -> None:
     """The master reads the native FMUs' messages (logged as data, "%s"): the failure reads as with Python."""
-    parameters = {
-        "plant.k_stop": 1.0,
-        "plant.c_stop": 0.0,
-        "reference.alpha_amplitude": 1.0,
-        "reference.beta_amplitude": 1.0,
-        "reference.ramp_time": 0.0,
-    }
+    parameters = PITCH_FAILURE
     errors = []
     for folder in (fmu_dir, native_dir):
         with pytest.raises(MasterError) as info:

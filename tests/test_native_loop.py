@@ -10,7 +10,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from native_fmu_helpers import build_native
+from native_fmu_helpers import PITCH_FAILURE, build_native
 
 from cosim import native_loop
 from cosim.couplings import COUPLINGS
@@ -97,13 +97,7 @@ def test_the_compiled_loop_is_chosen_for_native_fmus_only(native_dir, fmu_dir) -
 
 def test_a_failed_step_stops_the_loop_as_in_python(native_dir) -> None:
     """The plant refuses a step mid-run: same message, instance, call, time; the rows before it kept."""
-    parameters = {
-        "plant.k_stop": 1.0,
-        "plant.c_stop": 0.0,
-        "reference.alpha_amplitude": 1.0,
-        "reference.beta_amplitude": 1.0,
-        "reference.ramp_time": 0.0,
-    }
+    parameters = PITCH_FAILURE
     python, compiled = _both(_loop(native_dir, parameters=parameters), stop_time=5.0)
     assert isinstance(python, MasterError) and isinstance(compiled, MasterError)
     assert str(compiled) == str(python)
