@@ -94,6 +94,23 @@ def ecos_simulation() -> Any:
     return EcosSimulation
 
 
+def ecos_leg_rows(sim: Any, steps: int) -> Any:
+    """Initialize the Ecos simulation ``sim``, step it ``steps`` times and free it: the plant's l1, l2, l3 and
+    gamma after every step (a numpy array, one row per step)."""
+    import numpy as np
+
+    try:
+        sim.init()
+        rows = np.empty((steps, 4))
+        for k in range(steps):
+            sim.step(1)
+            rows[k] = [sim.get_real(f"plant::{v}") for v in ("l1", "l2", "l3", "gamma")]
+        sim.terminate()
+    finally:
+        sim.free()
+    return rows
+
+
 LOGGER = ctypes.CFUNCTYPE(
     None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p, ctypes.c_void_p
 )

@@ -15,7 +15,7 @@ import fmpy
 import numpy as np
 import pytest
 from native_fmi3_helpers import INSTANCES, Library3, build_native_fmi3, fmpy_loop, simulate_for_comparison
-from native_fmu_helpers import build_native, ecos_simulation, libraries
+from native_fmu_helpers import build_native, ecos_leg_rows, ecos_simulation, libraries
 
 from cosim.native_build import RECIPES
 from cosim.scenario import CONNECTIONS
@@ -162,16 +162,7 @@ def _ecos(directory: Path, steps: int, step: float) -> np.ndarray:
     for source, target in CONNECTIONS:
         structure.make_real_connection(source.replace(".", "::"), target.replace(".", "::"))
     sim = EcosSimulation(structure=structure, step_size=step)
-    try:
-        sim.init()
-        rows = np.empty((steps, 4))
-        for k in range(steps):
-            sim.step(1)
-            rows[k] = [sim.get_real(f"plant::{v}") for v in ("l1", "l2", "l3", "gamma")]
-        sim.terminate()
-    finally:
-        sim.free()
-    return rows
+    return ecos_leg_rows(sim, steps)
 
 
 @pytest.mark.outside_tool

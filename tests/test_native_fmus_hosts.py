@@ -21,6 +21,7 @@ from native_fmu_helpers import (
     Library,
     NativeSlave,
     build_native,
+    ecos_leg_rows,
     ecos_simulation,
     run_each_ssp,
 )
@@ -162,15 +163,7 @@ def test_ecos_on_the_native_ssp_equals_fdsc_run_jacobi(ssps) -> None:
     step, stop = 1e-3, 2.0
     n = int(round(stop / step))
     sim = EcosSimulation(step_size=step, ssp_path=str(ssps["native"]))
-    try:
-        sim.init()
-        rows = np.empty((n, 4))
-        for k in range(n):
-            sim.step(1)
-            rows[k] = [sim.get_real(f"plant::{v}") for v in ("l1", "l2", "l3", "gamma")]
-        sim.terminate()
-    finally:
-        sim.free()
+    rows = ecos_leg_rows(sim, n)
     ours = simulate(load_ssp(ssps["native"]), stop_time=stop, step=step, coupling="jacobi")
     jacobi = np.column_stack([ours[f"plant.{v}"] for v in ("l1", "l2", "l3", "gamma")])[1:]
     worst = float(np.max(np.abs(rows - jacobi)))
