@@ -12,15 +12,14 @@ import ctypes
 import shutil
 import tempfile
 import zipfile
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import builds
 import numpy as np
 from fmpy import read_model_description, simulate_fmu
-from native_fmu_helpers import _BUILT, OK, FmiSlave
+from native_fmu_helpers import OK, FmiSlave
 
-from cosim.native_build import RECIPES, build_native_fmu
 from cosim.scenario import CONNECTIONS
 
 INSTANCES = {"reference": "MotionReference", "controller": "FuzzyDSCController", "plant": "Platform4DOF"}
@@ -47,15 +46,9 @@ def as_fmi3(message: str) -> str:
     return message
 
 
-def build_native_fmi3(tmp_path_factory: Any, extra_flags: tuple[str, ...] = ()) -> Path:
-    """Folder with every native FMU as FMI 3.0, built once per session and flag set."""
-    key = ("fmi3", tuple(extra_flags))
-    if key not in _BUILT:
-        dest = tmp_path_factory.mktemp("fmus_fmi3")
-        with ThreadPoolExecutor(max_workers=2) as pool:  # gcc runs in subprocesses: two at a time
-            list(pool.map(lambda r: build_native_fmu(r, dest, extra_flags, fmi_version="3.0"), RECIPES))
-        _BUILT[key] = dest
-    return _BUILT[key]
+def build_native_fmi3(tmp_path_factory: Any = None, extra_flags: tuple[str, ...] = ()) -> Path:
+    """Folder with every native FMU as FMI 3.0 for a flag set: the shared, read-only set of tests/builds.py."""
+    return builds.native_fmus(tuple(extra_flags), fmi_version="3.0")
 
 
 LOGGER3 = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)

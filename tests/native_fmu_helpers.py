@@ -20,10 +20,9 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar
 
+import builds
 import pytest
 from fmpy import read_model_description
-
-from cosim.native_build import RECIPES, build_native_fmu
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 FMUS = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
@@ -36,18 +35,13 @@ PITCH_FAILURE = {
 }
 """Paper-loop parameters under which the plant refuses a step mid-run (the legs describe no pitch angle)."""
 
-_BUILT: dict[tuple[str, tuple[str, ...]], Path] = {}
 
-
-def build_native(tmp_path_factory: Any, extra_flags: tuple[str, ...] = (), tag: str = "native") -> Path:
-    """Folder with the three native FMUs, built once per session and flag set."""
-    key = (tag, tuple(extra_flags))
-    if key not in _BUILT:
-        dest = tmp_path_factory.mktemp(f"fmus_{tag}")
-        for recipe in RECIPES:
-            build_native_fmu(recipe, dest, extra_flags)
-        _BUILT[key] = dest
-    return _BUILT[key]
+def build_native(
+    tmp_path_factory: Any = None, extra_flags: tuple[str, ...] = (), tag: str = "native"
+) -> Path:
+    """Folder with every native FMI 2.0 FMU for a flag set: the shared, read-only set of tests/builds.py
+    (``tmp_path_factory`` and ``tag`` are no longer needed; kept for the callers)."""
+    return builds.native_fmus(tuple(extra_flags))
 
 
 def libraries(kind: Callable[[Path], Any], folder: Path, names: Iterable[str]) -> Iterator[dict[str, Any]]:

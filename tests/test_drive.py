@@ -274,7 +274,7 @@ def test_fdsc_build_writes_the_driving_ssp(fmu_dir, tmp_path, monkeypatch, capsy
 
 def test_the_native_driving_ssp_gives_the_python_flavours_run(archive, tmp_path_factory, tmp_path) -> None:
     """DrivingSimulatorNative.ssp (what fdsc build writes from fmus-native/) drives the same run bit for bit."""
-    from tests.native_fmu_helpers import build_native
+    from native_fmu_helpers import build_native
 
     native = build_driving_ssp(tmp_path / "DrivingSimulatorNative.ssp", build_native(tmp_path_factory))
     texts = []

@@ -21,11 +21,11 @@ import math
 from typing import Any
 
 import pytest
+from native_fmu_helpers import build_native
 
 from cosim.cli import main
 from cosim.drive import build_driving_ssp
 from cosim.paths import DRIVING_NATIVE_SSP_NAME
-from tests.native_fmu_helpers import build_native
 
 pytestmark = pytest.mark.slow  # six runs of 17-19 simulated seconds
 

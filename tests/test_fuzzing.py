@@ -6,7 +6,6 @@ fmi2Discard on doStep; never a crash of the host, a fatal status, a hang or a Na
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections import Counter
@@ -34,7 +33,6 @@ def slaves(fmu_dir):
     yield out
     for slave in out.values():
         slave.close()
-    (fmu_dir / "fuzz_counts.json").write_text(json.dumps({k: dict(v) for k, v in COUNTS.items()}))
 
 
 def _settable(slave: Slave) -> list:

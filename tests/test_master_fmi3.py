@@ -7,37 +7,30 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from native_fmu_helpers import PITCH_FAILURE, run_each_ssp
 
-from cosim.build import embed_tables, reference_tables
 from cosim.cli import main as fdsc
 from cosim.fmu_info import read_fmu_info
 from cosim.instance import Fmi2Instance, Fmi3Instance, open_instance
 from cosim.master import MasterError, simulate
-from cosim.native_build import RECIPES, build_native_fmu
 from cosim.results import read_csv
 from cosim.scenario import COMPONENTS, paper_system
 from cosim.ssp import build_ssp, load_ssp
 from cosim.validate import describe, validate_paths
-from tests.native_fmu_helpers import PITCH_FAILURE, build_native, run_each_ssp
 
 STEMS = dict(COMPONENTS)
 
 
 @pytest.fixture(scope="module")
-def native_dir(tmp_path_factory) -> Path:
-    folder = build_native(tmp_path_factory)
-    embed_tables(folder / "MotionReference.fmu", reference_tables())
-    return folder
+def native_dir(built) -> Path:
+    """fdsc build's native FMI 2.0 FMUs (the SSP sources' tables embedded)."""
+    return built / "fmus-native"
 
 
 @pytest.fixture(scope="module")
-def fmi3_dir(tmp_path_factory) -> Path:
-    folder = tmp_path_factory.mktemp("fmus_fmi3")
-    for recipe in RECIPES:
-        if recipe.name in STEMS.values():
-            build_native_fmu(recipe, folder, fmi_version="3.0")
-    embed_tables(folder / "MotionReference.fmu", reference_tables())
-    return folder
+def fmi3_dir(built) -> Path:
+    """fdsc build's native FMI 3.0 FMUs (the SSP sources' tables embedded)."""
+    return built / "fmus-fmi3"
 
 
 def mixed_system(folders: dict[str, Path], **kwargs):

@@ -26,7 +26,6 @@ from native_fmu_helpers import (
     run_each_ssp,
 )
 
-from cosim.build import build_all
 from cosim.master import MasterError, System, simulate
 from cosim.scenario import COMPONENTS, CONNECTIONS, paper_system
 from cosim.ssp import build_ssp, load_ssp
@@ -102,8 +101,9 @@ def test_a_failed_run_reports_the_same_error_with_native_fmus(fmu_dir, native_di
     assert (native.instance, native.call, native.time) == ("plant", "fmi2DoStep", python.time)
 
 
-def test_fdsc_build_writes_the_native_flavour(tmp_path) -> None:
-    outputs = build_all(tmp_path)
+def test_fdsc_build_writes_the_native_flavour(built) -> None:
+    tmp_path = built
+    outputs = [p for p in built.rglob("*") if p.suffix in (".fmu", ".ssp")]
     for name in FMUS:
         assert tmp_path / "fmus-native" / f"{name}.fmu" in outputs
         assert (tmp_path / "fmus" / f"{name}.fmu").is_file()

@@ -23,7 +23,6 @@ import numpy as np
 import pytest
 from native_fmu_helpers import ecos_simulation
 
-from cosim.build import build_all
 from cosim.master import simulate
 from cosim.ssp import load_ssp, read_ssd
 from cosim.ssp.archive import open_package
@@ -46,13 +45,6 @@ SETS = (
     "improved_controller",
     "recorded_profile",
 )
-
-
-@pytest.fixture(scope="module")
-def built(tmp_path_factory) -> Path:
-    dest = tmp_path_factory.mktemp("build")
-    build_all(dest)
-    return dest
 
 
 def jacobi(ssp: Path, parameter_set: str | None, stop: float = STOP) -> np.ndarray:

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from controller_fmu.observer_dsc import ObserverGains, improved_parameters
-from cosim.build import build_all
 from cosim.inprocess import COLUMNS, run_in_process
 from cosim.master import simulate
 from cosim.paper import (
@@ -29,13 +28,6 @@ from cosim.ssp import load_ssp
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 SSPS = ("FuzzyDSCPlatform.ssp", "FuzzyDSCPlatformNative.ssp")
-
-
-@pytest.fixture(scope="module")
-def built(tmp_path_factory) -> Path:
-    dest = tmp_path_factory.mktemp("build")
-    build_all(dest)
-    return dest
 
 
 @pytest.fixture(scope="module")
