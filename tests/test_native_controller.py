@@ -161,7 +161,7 @@ def lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     out = tmp_path_factory.mktemp("nctrl")
     layout = out / "layout.c"
     layout.write_text(LAYOUT_SOURCE)
-    library = load(compile_shared([*SOURCES, layout], out, "nctrl", INCLUDES))
+    library = load(compile_shared([*SOURCES, layout], "nctrl", INCLUDES))
     s, sz = ctypes.c_char_p, ctypes.c_size_t
     signatures = {
         "fdsc_fuzzy_memberships": (ctypes.c_int, (d, d, c_double_p, s, sz)),

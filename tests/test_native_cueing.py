@@ -160,7 +160,7 @@ def lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     out = tmp_path_factory.mktemp("ncueing")
     layout = out / "layout.c"
     layout.write_text(LAYOUT_SOURCE)
-    library = load(compile_shared([*SOURCES, layout], out, "ncueing", INCLUDES))
+    library = load(compile_shared([*SOURCES, layout], "ncueing", INCLUDES))
     s, sz, p, vp = ctypes.c_char_p, ctypes.c_size_t, ctypes.POINTER, ctypes.c_void_p
     err = p(PyError)
     i = ctypes.c_int

@@ -93,7 +93,7 @@ def lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     out = tmp_path_factory.mktemp("nlaw")
     layout = out / "layout.c"
     layout.write_text(LAYOUT_SOURCE + nplant.LAYOUT_SHIM)
-    library = load(compile_shared([*SOURCES, layout], out, "nlaw", INCLUDES))
+    library = load(compile_shared([*SOURCES, layout], "nlaw", INCLUDES))
     nplant._declare(library)
     P = ctypes.POINTER
     s, sz = ctypes.c_char_p, ctypes.c_size_t

@@ -278,7 +278,6 @@ def test_the_csv_text_without_int128_and_under_ubsan(tmp_path, flags) -> None:
     library = load(
         compile_shared(
             [native_loop.library.FORMAT_SOURCE],
-            tmp_path,
             "fdsc_format",
             [tmp_path, native_loop.library.FMI_LAYER],
             flags,

@@ -57,7 +57,7 @@ def lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     folder = tmp_path_factory.mktemp("nnoise")
     shim = folder / "layout_shim.c"
     shim.write_text(LAYOUT_SHIM + NOISE_LAYOUT, encoding="utf-8")
-    library = load(compile_shared([*SOURCES, shim], folder, "nnoise", INCLUDES))
+    library = load(compile_shared([*SOURCES, shim], "nnoise", INCLUDES))
     _declare(library)
     P = ctypes.POINTER
     text, size = ctypes.c_char_p, ctypes.c_size_t

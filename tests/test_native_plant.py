@@ -133,7 +133,7 @@ def lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     folder = tmp_path_factory.mktemp("nplant")
     shim = folder / "layout_shim.c"
     shim.write_text(LAYOUT_SHIM, encoding="utf-8")
-    library = load(compile_shared([*SOURCES, shim], folder, "nplant", INCLUDES))
+    library = load(compile_shared([*SOURCES, shim], "nplant", INCLUDES))
     _declare(library)
     return library
 

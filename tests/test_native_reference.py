@@ -101,7 +101,7 @@ def lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     out = tmp_path_factory.mktemp("nref")
     layout = out / "layout.c"
     layout.write_text(LAYOUT_SOURCE)
-    library = load(compile_shared([*SOURCES, layout], out, "nref", INCLUDES))
+    library = load(compile_shared([*SOURCES, layout], "nref", INCLUDES))
     s, sz, p = ctypes.c_char_p, ctypes.c_size_t, ctypes.POINTER
     table_pp = p(p(Table))
     signatures = {
@@ -897,7 +897,7 @@ def test_numbers_ignore_the_host_locale(lib: ctypes.CDLL, tmp_path: Path) -> Non
     )
     if made.returncode != 0 or not (locales / "de_DE.UTF-8").exists():
         pytest.skip(f"cannot build a de_DE locale here: {made.stderr.strip()[:200]}")
-    library = compile_shared(SOURCES, tmp_path, "nref_locale", INCLUDES)
+    library = compile_shared(SOURCES, "nref_locale", INCLUDES)
     script = tmp_path / "locale_check.py"
     script.write_text(LOCALE_SCRIPT)
     result = subprocess.run(

@@ -16,7 +16,6 @@ def fdsc_repr(tmp_path_factory: pytest.TempPathFactory):
     library = load(
         compile_shared(
             ["fmu_support/native/fdsc_repr.c"],
-            tmp_path_factory.mktemp("repr"),
             "repr",
             ["fmu_support/native"],
         )

@@ -121,7 +121,7 @@ def lib(tmp_path_factory: pytest.TempPathFactory) -> ctypes.CDLL:
     out = tmp_path_factory.mktemp("nvehicle")
     layout = out / "layout.c"
     layout.write_text(LAYOUT_SOURCE)
-    library = load(compile_shared([*SOURCES, layout], out, "nvehicle", INCLUDES))
+    library = load(compile_shared([*SOURCES, layout], "nvehicle", INCLUDES))
     s, sz, p, vp = ctypes.c_char_p, ctypes.c_size_t, ctypes.POINTER, ctypes.c_void_p
     err = p(PyError)
     table_pp = p(p(Table))

@@ -107,7 +107,7 @@ def c_reference(tmp_path_factory):
     folder = tmp_path_factory.mktemp("noise_c")
     source = folder / "noise_reference.c"
     source.write_text(_C_REFERENCE)
-    lib = load(compile_shared([source], folder, "noise_reference", include_dirs=["fmu_support/native"]))
+    lib = load(compile_shared([source], "noise_reference", include_dirs=["fmu_support/native"]))
     lib.fill_u64.argtypes = (ctypes.c_int64, ctypes.POINTER(ctypes.c_uint64), ctypes.c_int)
     lib.fill_normal.argtypes = (ctypes.c_int64, ctypes.POINTER(ctypes.c_double), ctypes.c_int)
     return lib
