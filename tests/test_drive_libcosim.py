@@ -1,7 +1,9 @@
-"""build/DrivingSimulator.ssp under OSP libcosim (libcosimpy): it loads with its 66 connections, runs from the
+"""build/DrivingSimulatorNative.ssp under OSP libcosim (libcosimpy): it loads with its 66 connections, runs from the
 OSP step annotation, and its trajectories (vehicle, cueing, plant) agree with our master's Jacobi coupling
 (libcosim's fixed-step algorithm) at the same step, for the default run and for a manoeuvre and cueing set
-through libcosim's initial values (libcosimpy cannot pick a named parameter set)."""
+through libcosim's initial values (libcosimpy cannot pick a named parameter set). The native FMUs stand for
+the Python flavour here: tests/test_drive.py shows that both drive the same run bit for bit, and
+tests/test_libcosim.py runs pythonfmu FMUs under libcosim; a Python-flavour run here took 2 minutes."""
 
 from __future__ import annotations
 
@@ -11,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.drive import DRIVING_SSP_NAME, build_driving_ssp
+from cosim.drive import build_driving_ssp
 from cosim.master import simulate
+from cosim.paths import DRIVING_NATIVE_SSP_NAME
 from cosim.ssp import load_ssp
 
 libcosimpy = pytest.importorskip("libcosimpy")
@@ -39,8 +42,8 @@ def quiet() -> None:
 
 
 @pytest.fixture(scope="module")
-def archive(fmu_dir, tmp_path_factory) -> Path:
-    return build_driving_ssp(tmp_path_factory.mktemp("driving") / DRIVING_SSP_NAME, fmu_dir)
+def archive(native_dir, tmp_path_factory) -> Path:
+    return build_driving_ssp(tmp_path_factory.mktemp("driving") / DRIVING_NATIVE_SSP_NAME, native_dir)
 
 
 def last_error() -> str:
