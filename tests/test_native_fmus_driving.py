@@ -34,7 +34,11 @@ from test_native_fmus_fuzz import HELPER, sanitizer_runtime
 
 from cosim.native_build import RECIPES
 from vehicle_fmu import manoeuvres as mv
-from vehicle_fmu.parameters import ManoeuvreSettings
+from vehicle_fmu.core import IntegrationSettings, VehicleManoeuvreCore
+from vehicle_fmu.parameters import DriverSettings, ManoeuvreSettings, VehicleParameters
+from vehicle_fmu.variables import REAL_OUTPUTS, VEHICLE_MANOEUVRE
+
+VEHICLE_START = {v.name: v.start for v in VEHICLE_MANOEUVRE.variables}
 
 DRIVING = ("VehicleManoeuvre", "MotionCueing")
 HEAD = ("f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")
@@ -113,12 +117,48 @@ def _vehicle_run(libs, py_libs, start: dict, seconds: float, dt: float = 1e-3) -
         return steps
 
 
+def _core_outputs(core: VehicleManoeuvreCore, names: list[str]) -> tuple:
+    """What the Python slave publishes from its core (vehicle_manoeuvre_fmu._publish), as (Real outputs in
+    the order ``names``, Integer outputs, no Booleans)."""
+    sample = core.signals()
+    reals = dict(zip((v.name for v in REAL_OUTPUTS), (*sample[:-2], *core.preview())))
+    return [reals[n] for n in names], [int(sample[-2]), int(sample[-1])], []
+
+
 @pytest.mark.parametrize("manoeuvre", [0, 1, 2])
 def test_vehicle_outputs_bit_identical_over_each_manoeuvre(libs, py_libs, manoeuvre) -> None:
     """Every output (head signals, diagnostics, preview, phase, cone hits) at every 1 ms step, to 2 s after
-    the manoeuvre."""
-    end = mv.manoeuvre_end_time(ManoeuvreSettings(manoeuvre=manoeuvre)) + 2.0
-    assert _vehicle_run(libs, py_libs, {"manoeuvre": manoeuvre}, end) > 7000
+    the manoeuvre: the native FMU against the Python core the pythonfmu slave publishes (its adapter keeps no
+    state of its own), and against the pythonfmu FMU itself over the first 0.3 s (the adapter's mapping;
+    test_vehicle_table_manoeuvre_and_other_settings_bit_identical runs it over 940 steps of other settings).
+    Stepping the pythonfmu FMU over the whole manoeuvre took 45-125 s per manoeuvre; the core, 0.3-0.5 s."""
+    settings = ManoeuvreSettings(manoeuvre=manoeuvre)
+    end = mv.manoeuvre_end_time(settings) + 2.0
+    assert _vehicle_run(libs, py_libs, {"manoeuvre": manoeuvre}, 0.3) == 300
+    lib = libs["VehicleManoeuvre"]
+    names = [v.name for v in lib.md.modelVariables if v.causality == "output" and v.type == "Real"]
+    integers = [v.name for v in lib.md.modelVariables if v.causality == "output" and v.type == "Integer"]
+    assert integers == ["manoeuvre_phase", "cone_hits"]
+    core = VehicleManoeuvreCore(
+        VehicleParameters(),
+        DriverSettings(),
+        settings,
+        IntegrationSettings(VEHICLE_START["internal_step"]),
+        None,
+    )
+    phases = set()
+    with NativeSlave(lib, start={"manoeuvre": manoeuvre}) as n:
+        assert n.statuses == [OK] * len(n.statuses), n.errors()
+        assert _outputs(n) == _core_outputs(core, names)
+        steps = int(round(end / 1e-3))
+        for _ in range(steps):
+            t = n.t
+            assert n.step(1e-3) == OK
+            core.advance(t + 1e-3)  # the slave's step_model(t, dt): advance(t + dt)
+            outputs = _outputs(n)
+            assert outputs == _core_outputs(core, names), n.t
+            phases.add(outputs[1][0])
+    assert steps > 7000 and len(phases) >= 3  # the manoeuvre ran through its phases
 
 
 def test_vehicle_table_manoeuvre_and_other_settings_bit_identical(libs, py_libs, tmp_path) -> None:
