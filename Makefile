@@ -16,13 +16,16 @@ run: $(STAMP)
 	$(BIN)/fdsc build
 	$(BIN)/fdsc paper --output-dir results
 
+# the suite on every core (pytest-xdist; a module's tests stay on one worker, so its fixtures run once)
+PYTEST_XDIST ?= -n auto --dist loadscope
+
 test: $(STAMP)
 	$(BIN)/fdsc build
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(PYTEST_XDIST)
 
 # the suite without the slow tests and those that run another tool (libcosim, a C host, valgrind...)
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow and not outside_tool"
+	$(BIN)/python -m pytest -q $(PYTEST_XDIST) -m "not slow and not outside_tool"
 
 bench: $(STAMP)
 	$(BIN)/fdsc build
