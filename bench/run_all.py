@@ -1,4 +1,4 @@
-"""Run every benchmark script's main() and append a dated section with all result lines to bench/RESULTS.md.
+"""Run every benchmark script's main() and write its dated section (the latest result) into bench/RESULTS.md.
 
 Each script runs in a fresh interpreter (``python bench/<name>.py [--quick] --lines-file ...``): the FMUs
 share one interpreter with their host, so a fresh process per script keeps them from measuring each other's
@@ -111,32 +111,57 @@ def run_script(name: str, quick: bool, in_process: bool) -> tuple[list[str], flo
         return lines, duration, note
 
 
-def append_results(
+HEADER = (
+    "# Benchmark results\n\n"
+    "The latest result of each script in `bench/`, one section per script (the history is git's: "
+    "`git log -p bench/RESULTS.md`). `bench/run_all.py` replaces the section of every script it runs. "
+    "Lines read `name: value unit (target: ..., met|missed|info)`.\n"
+)
+
+
+def read_sections(text: str) -> dict[str, str]:
+    """The sections of RESULTS.md by script name (``## <name>`` up to the next one), in file order."""
+    sections: dict[str, str] = {}
+    name = None
+    for line in text.splitlines(keepends=True):
+        if line.startswith("## "):
+            name = line[3:].strip()
+            sections[name] = line
+        elif name is not None:
+            sections[name] += line
+    return sections
+
+
+def section(
+    name: str, info: dict[str, str], lines: list[str], duration: float, note: str, quick: bool
+) -> str:
+    """One script's section: when, where and what it measured."""
+    out = [
+        f"## {name}",
+        "",
+        f"- run: {info['date']}{' (--quick)' if quick else ''}; {duration:.0f} s{'; ' + note if note else ''}",
+        f"- machine: {info['machine']}; CPU: {info['cpu']}; cores: {info['cores']}",
+        f"- Python {info['python']}; {info['versions']}; commit {info['commit']}",
+        f"- load average at start (1, 5, 15 min): {info['load']}; at end: "
+        + " ".join(f"{v:.2f}" for v in os.getloadavg()),
+        "",
+        "```",
+        *lines,
+        "```",
+        "",
+    ]
+    return "\n".join(out) + "\n"
+
+
+def write_results(
     info: dict[str, str], sections: list[tuple[str, list[str], float, str]], quick: bool
 ) -> None:
-    out = []
-    if not RESULTS.exists():
-        out.append(
-            "# Benchmark results\n\nAppended by `bench/run_all.py`; one section per run, newest last. "
-            "Lines read `name: value unit (target: ..., met|missed|info)`.\n"
-        )
-    out.append(f"\n## {info['date']}{' (quick)' if quick else ''}\n")
-    out.append(f"- machine: {info['machine']}; CPU: {info['cpu']}; cores: {info['cores']}")
-    out.append(f"- Python {info['python']}; {info['versions']}; commit {info['commit']}")
-    out.append(
-        f"- load average at start (1, 5, 15 min): {info['load']}; at end: "
-        + " ".join(f"{v:.2f}" for v in os.getloadavg())
-    )
+    """Replace the sections of the scripts that ran (new ones in :data:`SCRIPTS` order), keep the others."""
+    kept = read_sections(RESULTS.read_text()) if RESULTS.exists() else {}
     for name, lines, duration, note in sections:
-        out.append(f"\n### {name} ({duration:.0f} s){': ' + note if note else ''}\n")
-        out.append("```")
-        out.extend(lines)
-        out.append("```")
-    met = sum(1 for _, lines, _, _ in sections for t in lines if t.endswith(", met)"))
-    missed = [t for _, lines, _, _ in sections for t in lines if t.endswith(", missed)")]
-    out.append(f"\nTargets: {met} met, {len(missed)} missed.")
-    with RESULTS.open("a") as handle:
-        handle.write("\n".join(out) + "\n")
+        kept[name] = section(name, info, lines, duration, note, quick)
+    order = [n for n in SCRIPTS if n in kept] + [n for n in kept if n not in SCRIPTS]
+    RESULTS.write_text(HEADER + "\n" + "".join(kept[n] for n in order))
 
 
 def main(argv: Sequence[str] | None = None) -> list[str]:
@@ -144,7 +169,7 @@ def main(argv: Sequence[str] | None = None) -> list[str]:
     parser.add_argument("--quick", action="store_true", help="pass --quick to every script")
     parser.add_argument("--only", nargs="+", choices=SCRIPTS, help="run only these scripts")
     parser.add_argument("--in-process", action="store_true", help="call the main() functions in this process")
-    parser.add_argument("--no-write", action="store_true", help="do not append to bench/RESULTS.md")
+    parser.add_argument("--no-write", action="store_true", help="do not write bench/RESULTS.md")
     parser.add_argument("--no-build", action="store_true", help="do not run `fdsc build` first")
     args = parser.parse_args(list(argv) if argv is not None else None)
     info = machine()
@@ -175,8 +200,8 @@ def main(argv: Sequence[str] | None = None) -> list[str]:
     for text in missed:
         print(f"  missed: {text}")
     if not args.no_write:
-        append_results(info, sections, args.quick)
-        print(f"appended to {RESULTS.relative_to(ROOT)}")
+        write_results(info, sections, args.quick)
+        print(f"wrote {', '.join(name for name, *_ in sections)} into {RESULTS.relative_to(ROOT)}")
     return all_lines
 
 

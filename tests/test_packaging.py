@@ -149,20 +149,40 @@ def _fresh_venv(path: Path) -> tuple[Path, dict[str, str]]:
     return path / "bin", env
 
 
+def _installed_files(python: Path, env: dict[str, str]) -> dict[str, str]:
+    """The files the installed fdsc distribution put into site-packages (its RECORD: path -> sha256), less
+    the records of the installation itself (RECORD, INSTALLER, REQUESTED, direct_url.json)."""
+    script = (
+        "import json; from importlib.metadata import distribution as d; "
+        "print(json.dumps({str(f): f.hash.value for f in d('fdsc').files if f.hash}))"
+    )
+    files = json.loads(_run([str(python), "-c", script], python.parent, env))
+    return {
+        name: digest
+        for name, digest in files.items()
+        if Path(name).name not in ("RECORD", "INSTALLER", "REQUESTED", "direct_url.json")
+    }
+
+
 @pytest.mark.slow
 def test_pip_install_and_wheel_work_in_an_empty_folder(tmp_path) -> None:
+    """``pip install .`` then the commands in an empty folder; then the wheel of ``pip wheel``, installed
+    over it, must put the very same files (bytes) into site-packages, so the commands behave the same
+    (one command run checks it is wired up; a second round of every command cost a minute)."""
     source = _copy_sources(tmp_path / "src")
     bin_dir, env = _fresh_venv(tmp_path / "venv")
-    pip = [str(bin_dir / "python"), "-m", "pip", "install", "--quiet"]
+    python = bin_dir / "python"
+    pip = [str(python), "-m", "pip", "install", "--quiet"]
     _run([*pip, str(source)], tmp_path, env)  # plain `pip install .`, not editable
-    location = _run([str(bin_dir / "python"), "-c", "import cosim; print(cosim.__file__)"], tmp_path, env)
+    location = _run([str(python), "-c", "import cosim; print(cosim.__file__)"], tmp_path, env)
     assert "site-packages" in location and not Path(location.strip()).is_relative_to(source)
     (tmp_path / "work").mkdir()
     _check_commands(bin_dir, tmp_path / "work", env)
+    from_source = _installed_files(python, env)
 
     _run(
         [
-            str(bin_dir / "python"),
+            str(python),
             "-m",
             "pip",
             "wheel",
@@ -177,5 +197,10 @@ def test_pip_install_and_wheel_work_in_an_empty_folder(tmp_path) -> None:
     )
     (wheel,) = (tmp_path / "dist").glob("fdsc-*.whl")
     _run([*pip, "--force-reinstall", "--no-deps", str(wheel)], tmp_path, env)
-    (tmp_path / "work2").mkdir()
-    _check_commands(bin_dir, tmp_path / "work2", env)
+    from_wheel = _installed_files(python, env)
+    assert from_wheel == from_source and len(from_wheel) > 100
+    assert any(name.endswith("fmi2Functions.c") for name in from_wheel)  # the native sources travel
+    _run(
+        [str(bin_dir / "fdsc"), "run", "--stop-time", "0.05", "-q", "-o", "wheel.csv"], tmp_path / "work", env
+    )
+    assert (tmp_path / "work" / "wheel.csv").read_text() == (tmp_path / "work" / "run.csv").read_text()
