@@ -23,8 +23,9 @@ from typing import Any
 from fmpy import extract
 
 from cosim.errors import MissingFileError
-from cosim.paths import SSP_NAME, require_fmus
-from cosim.scenario import FMU_STEMS
+from cosim.paths import require_fmus
+from fdsc_apps.scenario import FMU_STEMS
+from fmu_export.paths import SSP_NAME
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "build" / "fmus"

@@ -1,7 +1,7 @@
 """Observer DSC (control_law = 1) against the paper's Fuzzy-DSC: accuracy, robustness, noise, smoothness.
 
 Every figure comes from co-simulations of the three FMUs (built from this checkout into a temporary folder
-with cosim.build.build_fmus, run by cosim.master, 10 s, 1 ms, Gauss-Seidel) and is computed from the
+with fmu_export.build.build_fmus, run by cosim.master, 10 s, 1 ms, Gauss-Seidel) and is computed from the
 plant's TRUE pose: leg errors are IK(plant.pz, plant.alpha, plant.beta) - IK(reference pose), the yaw error
 plant.gamma - gamma_ref (noise-free runs only: with sensor noise plant.gamma is the measured angle), over
 t in [2, 10] s. Targets (issue 13):
@@ -124,7 +124,7 @@ class Runner:
 
     def __init__(self, fmu_dir: Path) -> None:
         from cosim.master import CoSimulation, RunOptions
-        from cosim.scenario import paper_system
+        from fdsc_apps.scenario import paper_system
 
         system = paper_system(fmu_dir, use_fuzzy=True)
         options = RunOptions(stop_time=STOP_TIME, step=STEP, record=RECORD, progress=False)
@@ -143,7 +143,7 @@ class Runner:
 def main(argv: Sequence[str] | None = None) -> list[str]:
     args = parse_args(argv, __doc__.splitlines()[0])
     from controller_fmu.observer_dsc import improved_parameters
-    from cosim.build import build_fmus
+    from fmu_export.build import build_fmus
 
     observer = {f"controller.{k}": v for k, v in improved_parameters().items()}
     fuzzy = {"controller.use_fuzzy": True, "controller.control_law": 0}

@@ -1,6 +1,6 @@
 """Speed of the co-simulation master on the paper scenario (10 s at 1 ms, Gauss-Seidel, Fuzzy-DSC).
 
-* wall time and real-time factor of cosim.master.simulate, and the ratio to cosim.inprocess.run_in_process
+* wall time and real-time factor of cosim.master.simulate, and the ratio to fdsc_apps.inprocess.run_in_process
   (the same cores without FMI: the speed limit), runs alternating so that both see the same noise;
 * if build/FuzzyDSCPlatform.ssp exists (checked at run time): libcosimpy (OSP libcosim, C++) and
   fmpy.ssp.simulate_ssp on that archive, each in a fresh subprocess per repetition, against the master;
@@ -63,12 +63,12 @@ import json, sys, time
 from cosim.master import simulate
 source = "paper_system"
 started = time.perf_counter()
-try:  # the same archive through cosim.ssp when it can read it, else the same FMUs wired by cosim.scenario
+try:  # the same archive through cosim.ssp when it can read it, else the same FMUs wired by fdsc_apps.scenario
     from cosim.ssp import load_ssp
     system = load_ssp(sys.argv[1])
     source = "cosim.ssp.load_ssp"
 except Exception as exc:
-    from cosim.scenario import paper_system
+    from fdsc_apps.scenario import paper_system
     system = paper_system(sys.argv[3], use_fuzzy=True)
     source = f"paper_system ({type(exc).__name__})"
 result = simulate(system, stop_time=float(sys.argv[2]), step=1e-3, progress=False)
@@ -97,9 +97,9 @@ def run_child(code: str, *argv: str, timeout: float = 300.0) -> dict:
 
 
 def master_vs_inprocess(fmu_dir: Path, reps: int, stop_time: float) -> tuple[list[str], list[dict]]:
-    from cosim.inprocess import run_in_process
     from cosim.master import simulate
-    from cosim.scenario import paper_system
+    from fdsc_apps.inprocess import run_in_process
+    from fdsc_apps.scenario import paper_system
 
     walls, totals, limits, ratios, stats, minimal, cpu_ratios = [], [], [], [], [], [], []
     for _ in range(reps):
@@ -134,7 +134,7 @@ def master_vs_inprocess(fmu_dir: Path, reps: int, stop_time: float) -> tuple[lis
         ),
         line("cosim.master real-time factor (simulated / wall)", stop_time / wall, "", ">= 1"),
         line("cosim.master end to end (load, extract, run, free)", median(totals), "s"),
-        line("cosim.inprocess wall time (the speed limit)", median(limits), "s"),
+        line("fdsc_apps.inprocess wall time (the speed limit)", median(limits), "s"),
         line("cosim.master / in-process (median of paired ratios)", median(ratios), "x", "<= 1.3"),
         line(
             "cosim.master / in-process in CPU time (whole calls, less sensitive to other processes)",
@@ -192,7 +192,7 @@ def breakdown(stats: list[dict], stop_time: float) -> list[str]:
 
 def profile_master(fmu_dir: Path, stop_time: float) -> list[str]:
     from cosim.master import simulate
-    from cosim.scenario import paper_system
+    from fdsc_apps.scenario import paper_system
 
     profile = cProfile.Profile()
     profile.enable()

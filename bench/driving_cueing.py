@@ -45,7 +45,7 @@ ALGORITHMS = {0: "classical", 1: "improved", 2: "none"}
 
 def stop_time_for(manoeuvre: int) -> float:
     """End of the manoeuvre (default settings) plus the settling time, as ``fdsc drive`` runs it [s]."""
-    from cosim.drive import Manoeuvre, default_stop_time
+    from fdsc_apps.drive import Manoeuvre, default_stop_time
     from vehicle_fmu.manoeuvres import manoeuvre_end_time
     from vehicle_fmu.parameters import ManoeuvreSettings
 
@@ -55,8 +55,8 @@ def stop_time_for(manoeuvre: int) -> float:
 
 def run_drive(fmu_dir: Path, manoeuvre: int, algorithm: int, step: float = 1e-3):
     """Simulate one manoeuvre with one cueing algorithm; returns the result table as {column: array}."""
-    from cosim.drive import driving_system
     from cosim.master import simulate
+    from fdsc_apps.drive import driving_system
 
     result = simulate(
         driving_system(fmu_dir, {"vehicle.manoeuvre": manoeuvre, "cueing.algorithm": algorithm}),
@@ -73,9 +73,9 @@ def main(argv: Sequence[str] | None = None) -> list[str]:
         __doc__.splitlines()[0],
         lambda parser: parser.add_argument("--python", action="store_true", help="the pythonfmu FMUs"),
     )
-    from cosim.build import build_fmus
-    from cosim.native_build import build_native_fmus
     from cueing_fmu.assessment import assess, rest_pose
+    from fmu_export.build import build_fmus
+    from fmu_export.native_build import build_native_fmus
 
     lines: list[str] = []
     fmu_dir = Path(tempfile.mkdtemp(prefix="fdsc_driving_"))

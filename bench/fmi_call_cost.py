@@ -288,7 +288,7 @@ def controller_core_cost(number: int, reps: int, nominal_model: int = 0) -> floa
 def master_calls(fmu_dir) -> tuple[dict, int]:
     """FMI calls per communication step of cosim.master on the paper system (difference of two runs)."""
     from cosim.master import CoSimulation, RunOptions
-    from cosim.scenario import paper_system
+    from fdsc_apps.scenario import paper_system
 
     def counted(stop_time: float) -> Counter:
         sim = CoSimulation(
@@ -314,7 +314,7 @@ def master_calls(fmu_dir) -> tuple[dict, int]:
     short, long = counted(0.1), counted(0.2)
     steps = int(round(0.1 / STEP))
     per_step = {key: (long[key] - short.get(key, 0)) / steps for key in long}
-    from cosim.scenario import CONNECTIONS
+    from fdsc_apps.scenario import CONNECTIONS
 
     return {k: v for k, v in per_step.items() if v}, len(CONNECTIONS)
 

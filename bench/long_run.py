@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import psutil
 
-from cosim.inprocess import MEASURED
 from cosim.master import simulate
-from cosim.scenario import paper_system
+from fdsc_apps.inprocess import MEASURED
+from fdsc_apps.scenario import paper_system
 from plant_fmu import dynamics
 from plant_fmu.parameters import PlatformParameters
 

@@ -23,7 +23,7 @@ PEAK_CHILD = r"""
 import json, resource, sys
 import psutil
 from cosim.master import simulate
-from cosim.scenario import paper_system
+from fdsc_apps.scenario import paper_system
 process = psutil.Process()
 after_imports = process.memory_info().rss
 result = simulate(paper_system(sys.argv[1], use_fuzzy=True), stop_time=float(sys.argv[2]), step=1e-3,

@@ -336,8 +336,8 @@ def whole_process(
 def run_set_up(runs: int) -> list[str]:
     """Where a sweep run's time goes, in this process with a kept CoSimulation (what a worker does)."""
     from cosim.master import CoSimulation, RunOptions
-    from cosim.paper import SWEEP_METRICS
     from cosim.ssp import load_ssp
+    from fdsc_apps.paper import SWEEP_METRICS
 
     options = RunOptions(stop_time=10.0, step=STEP, record=tuple(SWEEP_METRICS.record), progress=False)
     started = time.perf_counter()
@@ -384,12 +384,13 @@ def run_set_up(runs: int) -> list[str]:
 
 def sweep(n_runs: int, folder: Path) -> list[str]:
     from cosim import sweep as sw
+    from fdsc_apps.paper import run_paper_sweep
 
     masses = [i * (1500.0 / 9.8) / (n_runs // 2 - 1) for i in range(n_runs // 2)]
     runs = sw.Sweep.grid({"plant.m_h": masses, "controller.use_fuzzy": [False, True]})
     busy = busy_cores()
     started = time.perf_counter()
-    rows = sw.run_sweep(
+    rows = run_paper_sweep(
         runs,
         ssp=NATIVE_SSP,
         stop_time=10.0,

@@ -4,7 +4,7 @@ Targets (docs/model.md section 8 and the issue), statistics over t in [2, 10] s:
 * pure DSC: max |e_l| in [0.02, 0.06] m and min |e_l| >= 0.02 m ("always greater than 0.02");
 * Fuzzy-DSC: max |e_l| <= 0.0065 m and at least 5x smaller than DSC's;
 * yaw: max |e_gamma| about 0.005 rad for both, within [0.004, 0.006] rad;
-* the co-simulation equals cosim.inprocess.run_in_process (same cores, no FMI) within 1e-9.
+* the co-simulation equals fdsc_apps.inprocess.run_in_process (same cores, no FMI) within 1e-9.
 
 Run: ``.venv/bin/python bench/paper_reproduction.py [--quick]`` (--quick runs the same, it has no repetitions).
 """
@@ -39,9 +39,9 @@ def max_difference(cosim, inprocess) -> tuple[float, str]:
 def main(argv: Sequence[str] | None = None) -> list[str]:
     args = parse_args(argv, __doc__.splitlines()[0])
     fmu_dir = ensure_fmus()
-    from cosim.inprocess import run_in_process
-    from cosim.paper import WINDOW, run_controllers, summary_table
     from cosim.results import error_summary
+    from fdsc_apps.inprocess import run_in_process
+    from fdsc_apps.paper import WINDOW, run_controllers, summary_table
 
     lines: list[str] = []
     started = time.perf_counter()

@@ -4,7 +4,7 @@
     hover force with the person seated (and, because the exact hover keeps the state at rest so that the
     plant's model-term cache answers every stage, also a few newtons off hover so that the state moves).
 (b) PlatformSimulator.step(1e-3) against rtol in 1e-4..1e-9 (atol = rtol*1e-3) for Bogacki-Shampine 3(2)
-    and Dormand-Prince 5(4), on the commands of a closed-loop Fuzzy-DSC run (cosim.inprocess) replayed open
+    and Dormand-Prince 5(4), on the commands of a closed-loop Fuzzy-DSC run (fdsc_apps.inprocess) replayed open
     loop: leg error against a DOP853 reference (scipy, rtol 1e-12, atol 1e-14, each 1 ms interval integrated
     separately with the same held inputs, right-hand side rebuilt from plant_fmu.dynamics.accelerations plus
     the end-stop forces; cross-checked against the same class at rtol 1e-12). The open loop is unstable (the
@@ -43,7 +43,7 @@ from _common import (
     time_per_call,
 )
 
-from cosim.inprocess import MEASURED
+from fdsc_apps.inprocess import MEASURED
 
 RTOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 INTEGRATORS = {0: "BS32", 1: "DP54"}
@@ -163,7 +163,7 @@ STATE_COLUMNS = MEASURED
 def closed_loop_inputs(stop_time: float) -> tuple[list[tuple[float, float, float, float]], np.ndarray]:
     """Commands (F1, F2, F3, tau_gamma) of a closed-loop Fuzzy-DSC run, one per 1 ms interval, and the plant
     state at every communication point."""
-    from cosim.inprocess import run_in_process
+    from fdsc_apps.inprocess import run_in_process
 
     result = run_in_process(use_fuzzy=True, stop_time=stop_time, step=STEP)
     columns = ("controller.F1", "controller.F2", "controller.F3", "controller.tau_gamma")
@@ -270,7 +270,7 @@ def open_loop_legs(settings, forces: Sequence[tuple]) -> np.ndarray:
 
 def closed_loop(settings, stop_time: float):
     """In-process closed loop (same controller and reference) with this plant setting: legs, evals/step."""
-    from cosim.inprocess import run_in_process
+    from fdsc_apps.inprocess import run_in_process
 
     result = run_in_process(use_fuzzy=True, stop_time=stop_time, step=STEP, integrator=settings)
     legs = np.column_stack([result[c] for c in ("plant.l1", "plant.l2", "plant.l3")])

@@ -25,7 +25,7 @@ def sweep(
     """Median (wall, CPU) time [s] of each (stop_time, step) case; wall from result.statistics (the stepping
     loop), CPU = this process's CPU time over the same call (immune to other processes taking the cores)."""
     from cosim.master import simulate
-    from cosim.scenario import paper_system
+    from fdsc_apps.scenario import paper_system
 
     walls: dict[tuple[float, float], list[float]] = {case: [] for case in cases}
     cpus: dict[tuple[float, float], list[float]] = {case: [] for case in cases}
@@ -80,7 +80,7 @@ def report(
 
 def integrator_work(steps: Sequence[float], stop_time: float) -> list[str]:
     """Plant integrator steps and model evaluations per communication step (in-process, same cores)."""
-    from cosim.inprocess import run_in_process
+    from fdsc_apps.inprocess import run_in_process
 
     parts = []
     for step in steps:

@@ -70,9 +70,10 @@ def wait_for_idle(limit: float, threshold: float = 0.2) -> tuple[float, float]:
 SERIAL_SCRIPT = """
 import json, sys, time
 from cosim import sweep as sw
+from fdsc_apps.paper import run_paper_sweep
 a = json.loads(sys.argv[1])
 started = time.perf_counter()
-rows = sw.run_sweep(sw.Sweep.grid({"plant.m_h": a["masses"]}), fmu_dir=a["fmu_dir"], stop_time=a["stop"],
+rows = run_paper_sweep(sw.Sweep.grid({"plant.m_h": a["masses"]}), fmu_dir=a["fmu_dir"], stop_time=a["stop"],
                     step=1e-3, output=a["output"], serial=True, progress=False)
 print(json.dumps({"wall": time.perf_counter() - started, "rows": rows}))
 """
@@ -102,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> list[str]:
     from dask.distributed import Client
 
     from cosim import sweep as sw
-    from cosim.paper import METRIC_COLUMNS
+    from fdsc_apps.paper import METRIC_COLUMNS, run_paper_sweep
 
     n_runs, stop = (8, 5.0) if args.quick else (16, 10.0)
     masses = [i * (1500.0 / 9.8) / (n_runs - 1) for i in range(n_runs)]
@@ -129,7 +130,7 @@ def main(argv: Sequence[str] | None = None) -> list[str]:
                 folder = Path(tmp) / str(rep)
                 serial_wall, serial = serial_sweep(fmu_dir, masses, stop, folder / "serial.csv")
                 started = time.perf_counter()
-                parallel = sw.run_sweep(
+                parallel = run_paper_sweep(
                     runs,
                     fmu_dir=fmu_dir,
                     stop_time=stop,

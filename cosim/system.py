@@ -1,7 +1,7 @@
 """The system model: FMU instances with parameter values and the connections between them.
 
 Plain data with no FMI or fmpy dependency: a :class:`System` is built by hand, by
-:func:`cosim.scenario.paper_system` or read from an SSP (:func:`cosim.ssp.load_ssp`), and handed to the
+:func:`fdsc_apps.scenario.paper_system` or read from an SSP (:func:`cosim.ssp.load_ssp`), and handed to the
 master (:func:`cosim.master.simulate`), which checks it against the FMUs.
 """
 

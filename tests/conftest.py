@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim.build import build_fmus
+from fmu_export.build import build_fmus
 
 
 @pytest.fixture(scope="session")

@@ -20,8 +20,9 @@ import numpy as np
 from fmpy import read_model_description, simulate_fmu
 from native_fmu_helpers import _BUILT, OK, FmiSlave
 
-from cosim.native_build import RECIPES, build_native_fmu
-from cosim.scenario import CONNECTIONS
+from fdsc_apps.scenario import CONNECTIONS
+from fmu_export.native_build import build_native_fmu
+from fmu_export.recipes import RECIPES
 
 INSTANCES = {"reference": "MotionReference", "controller": "FuzzyDSCController", "plant": "Platform4DOF"}
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}

@@ -23,7 +23,8 @@ from typing import Any, TypeVar
 import pytest
 from fmpy import read_model_description
 
-from cosim.native_build import RECIPES, build_native_fmu
+from fmu_export.native_build import build_native_fmu
+from fmu_export.recipes import RECIPES
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 FMUS = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
@@ -69,8 +70,8 @@ def run_each_ssp(
     ssps: dict[str, Path], folder: Path, stop: str, parameter_set: str | None = None
 ) -> dict[str, Any]:
     """``fdsc run`` of each SSP for ``stop`` seconds (with ``parameter_set``): its CSV results, by flavour."""
-    from cosim.cli import main as fdsc
     from cosim.results import read_csv
+    from fdsc.cli import main as fdsc
 
     results = {}
     for flavour, ssp in ssps.items():

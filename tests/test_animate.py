@@ -11,14 +11,15 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from cosim.animate import Geometry, animate, caption, frame_rows, geometry_of, platform_pose
-from cosim.cli import main
-from cosim.drive import driving_system, resolve_manoeuvre, run_drive
 from cosim.errors import CommandError, ResultsFileError
-from cosim.inprocess import run_in_process
 from cosim.master import simulate
 from cosim.results import SimulationResult, read_csv
-from cosim.ssp import build_ssp, load_ssp
+from cosim.ssp import load_ssp
+from fdsc.cli import main
+from fdsc_apps.animate import Geometry, animate, caption, frame_rows, geometry_of, platform_pose
+from fdsc_apps.drive import driving_system, resolve_manoeuvre, run_drive
+from fdsc_apps.inprocess import run_in_process
+from fmu_export.build import build_ssp
 from plant_fmu.kinematics import inverse_kinematics, joint_positions
 
 DPI = 80

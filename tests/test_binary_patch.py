@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import pythonfmu
 
-from cosim.binary_patch import (
+from fmu_export.binary_patch import (
     DEFECTIVE,
     EXIT_HOOK,
     BinaryPatchError,

@@ -10,7 +10,8 @@ from pathlib import PurePosixPath
 
 import pytest
 
-from cosim.build import RECIPES, ROOT, bundled_modules, runtime_modules
+from fmu_export.build import ROOT, bundled_modules, runtime_modules
+from fmu_export.recipes import RECIPES
 
 DEVELOPMENT_FILES = ("generate_dynamics.py", "reference_result.py")
 """Modules of the FMU packages that only the repository uses."""
@@ -78,7 +79,7 @@ def test_a_bundled_package_serves_every_fmu_of_the_loop() -> None:
 LOOP_ON_BUNDLED_MODULES = """
 import sys
 from cosim.master import simulate
-from cosim.scenario import paper_system
+from fdsc_apps.scenario import paper_system
 # forget the installed FMU packages: the FMUs must run on the modules they bundle
 sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
 sys.path[:] = [p for p in sys.path if p not in ("", ".", sys.argv[2])]

@@ -196,7 +196,7 @@ def test_container_fmu_in_the_c_host(host, fmu_dir, tmp_path) -> None:
     """The whole closed loop (fmpy's container with the three pythonfmu FMUs) needs the same environment."""
     from fmpy import simulate_fmu
 
-    from cosim.container import build_container
+    from fmu_export.container import build_container
 
     fmu = build_container(tmp_path / "FuzzyDSCPlatformSystem.fmu", fmu_dir)
     unzipped = tmp_path / "container"

@@ -1,7 +1,7 @@
 """The closed loop as one container FMU (fmpy.container_fmu): valid, and the same run as the master's.
 
 fmpy 0.3.32's container steps every component from the inputs of the previous communication point and then
-updates the connections one at a time in their declared order (see cosim/container.py). Our controller
+updates the connections one at a time in their declared order (see fmu_export/container.py). Our controller
 evaluates its feedthrough outputs when they are read, so with CONNECTIONS in dependency order the container
 is the master's Gauss-Seidel scheme, bit for bit; with the controller -> plant connections first it is the
 master's Jacobi scheme.
@@ -17,10 +17,10 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from cosim.container import FIXED_STEP, OUTPUTS, PARAMETERS, build_container
 from cosim.master import simulate
 from cosim.results import SimulationResult, error_summary
-from cosim.scenario import CONNECTIONS, ERROR_COLUMNS, paper_system
+from fdsc_apps.scenario import CONNECTIONS, ERROR_COLUMNS, paper_system
+from fmu_export.container import FIXED_STEP, OUTPUTS, PARAMETERS, build_container
 
 pytestmark = pytest.mark.slow  # 3 s runs of the container and the master
 

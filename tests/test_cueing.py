@@ -170,7 +170,7 @@ def test_invalid_settings_name_the_value() -> None:
 
 def test_in_process_chain_and_assessment() -> None:
     from cueing_fmu.assessment import assess
-    from cueing_fmu.chain import run_chain
+    from fdsc_apps.chain import run_chain
     from vehicle_fmu.parameters import ManoeuvreSettings
 
     table = run_chain(ManoeuvreSettings(manoeuvre=1, start_time=0.5), CueingSettings(), 3.0)

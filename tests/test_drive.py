@@ -13,21 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.cli import main
-from cosim.drive import (
-    CUEINGS,
-    DRIVING_SSP_NAME,
-    MANOEUVRES,
-    METRIC_KEYS,
-    SETTLE,
-    build_driving_ssp,
-    default_stop_time,
-    driving_loop,
-    driving_source_dir,
-    driving_system,
-    parameter_set_name,
-    resolve_manoeuvre,
-)
 from cosim.errors import CommandError
 from cosim.fmu_info import read_fmu_info
 from cosim.master import simulate
@@ -35,6 +20,21 @@ from cosim.results import read_csv
 from cosim.ssp import load_ssp, validate_ssp
 from cueing_fmu.perception import CHANNELS
 from cueing_fmu.variables import MOTION_CUEING
+from fdsc.cli import main
+from fdsc_apps.drive import (
+    CUEINGS,
+    DRIVING_SSP_NAME,
+    MANOEUVRES,
+    METRIC_KEYS,
+    SETTLE,
+    default_stop_time,
+    driving_loop,
+    driving_source_dir,
+    driving_system,
+    parameter_set_name,
+    resolve_manoeuvre,
+)
+from fmu_export.build import build_driving_ssp
 from vehicle_fmu.manoeuvres import manoeuvre_end_time
 from vehicle_fmu.parameters import ManoeuvreSettings
 
@@ -214,7 +214,7 @@ def test_bad_manoeuvre_and_missing_file_are_one_line(tmp_path, capsys) -> None:
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"vehicle table {str(missing)!r}: cannot read the file" in err[0]
     with pytest.raises(CommandError, match="unknown cueing 'fast'"):
-        from cosim.drive import resolve_cueing
+        from fdsc_apps.drive import resolve_cueing
 
         resolve_cueing("fast")
     with pytest.raises(SystemExit):  # argparse: one usage line and the choices
@@ -248,7 +248,7 @@ def test_fdsc_build_writes_the_driving_ssp(fmu_dir, tmp_path, monkeypatch, capsy
     builds that)."""
     import shutil
 
-    from cosim import build
+    from fmu_export import build
 
     def copy_fmus(dest, **_):
         Path(dest).mkdir(parents=True, exist_ok=True)

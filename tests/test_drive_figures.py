@@ -22,9 +22,9 @@ from typing import Any
 
 import pytest
 
-from cosim.cli import main
-from cosim.drive import build_driving_ssp
-from cosim.paths import DRIVING_NATIVE_SSP_NAME
+from fdsc.cli import main
+from fmu_export.build import build_driving_ssp
+from fmu_export.paths import DRIVING_NATIVE_SSP_NAME
 from tests.native_fmu_helpers import build_native
 
 pytestmark = pytest.mark.slow  # six runs of 17-19 simulated seconds

@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.drive import DRIVING_SSP_NAME, build_driving_ssp
 from cosim.master import simulate
 from cosim.ssp import load_ssp
+from fmu_export.build import build_driving_ssp
+from fmu_export.paths import DRIVING_SSP_NAME
 
 libcosimpy = pytest.importorskip("libcosimpy")
 from libcosimpy._internal import libcosimc  # noqa: E402

@@ -14,7 +14,8 @@ from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd, read_ssv
 
 from cosim.master import simulate
-from cosim.ssp import build_ssp, load_ssp
+from cosim.ssp import load_ssp
+from fmu_export.build import build_ssp
 
 pytestmark = pytest.mark.outside_tool  # fmpy's SSP runner
 

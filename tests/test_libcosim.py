@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from cosim.master import simulate
-from cosim.ssp import build_ssp, load_ssp
+from cosim.ssp import load_ssp
+from fmu_export.build import build_ssp
 
 libcosimpy = pytest.importorskip("libcosimpy")
 from libcosimpy._internal import libcosimc  # noqa: E402

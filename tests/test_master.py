@@ -10,10 +10,10 @@ import sys
 import numpy as np
 import pytest
 
-from cosim.inprocess import COLUMNS, run_in_process
 from cosim.master import AlgebraicLoopError, MasterError, System, SystemDefinitionError, simulate
 from cosim.results import read_csv
-from cosim.scenario import paper_system
+from fdsc_apps.inprocess import COLUMNS, run_in_process
+from fdsc_apps.scenario import paper_system
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +136,7 @@ def test_cli_run_reports_failure_as_one_line(fmu_dir, tmp_path) -> None:
     cmd = [
         sys.executable,
         "-m",
-        "cosim.cli",
+        "fdsc.cli",
         "run",
         "--stop-time",
         "0.01",
@@ -191,7 +191,7 @@ def test_checkpoint_and_resume_give_the_uninterrupted_result(fmu_dir, tmp_path, 
 
 
 def test_cli_plot_validate_and_info(fmu_dir, tmp_path, capsys) -> None:
-    from cosim.cli import main
+    from fdsc.cli import main
 
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
     simulate(paper_system(fmu_dir), stop_time=0.2, output=a)

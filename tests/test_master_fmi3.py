@@ -8,16 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.build import embed_tables, reference_tables
-from cosim.cli import main as fdsc
 from cosim.fmu_info import read_fmu_info
 from cosim.instance import Fmi2Instance, Fmi3Instance, open_instance
 from cosim.master import MasterError, simulate
-from cosim.native_build import RECIPES, build_native_fmu
 from cosim.results import read_csv
-from cosim.scenario import COMPONENTS, paper_system
-from cosim.ssp import build_ssp, load_ssp
+from cosim.ssp import load_ssp
 from cosim.validate import describe, validate_paths
+from fdsc.cli import main as fdsc
+from fdsc_apps.scenario import COMPONENTS, paper_system
+from fmu_export.build import build_ssp, embed_tables, reference_tables
+from fmu_export.native_build import build_native_fmu
+from fmu_export.recipes import RECIPES
 from tests.native_fmu_helpers import PITCH_FAILURE, build_native, run_each_ssp
 
 STEMS = dict(COMPONENTS)

@@ -45,7 +45,7 @@ from native_fmu_helpers import (
 from native_helpers import SANITIZE
 from test_reliability import CONTROLLER_INVALID, PLANT_INVALID, REFERENCE_INVALID
 
-from cosim.native_build import RECIPES
+from fmu_export.recipes import RECIPES
 
 ALL = tuple(r.name for r in RECIPES)
 LOOP = ("MotionReference", "FuzzyDSCController", "Platform4DOF")
@@ -166,7 +166,7 @@ def test_binary_exports_only_fmi3_and_needs_only_libc_and_libm(libs, fmu) -> Non
 
 def test_the_fmi3_layer_compiles_without_warnings(tmp_path) -> None:
     """fmi3Functions.c and the layer as configured for FMI 3.0 (the models are compiled by the FMI 2.0 test)."""
-    from cosim.native_build import CFLAGS, stage_sources
+    from fmu_export.native_build import CFLAGS, stage_sources
 
     stage_sources(RECIPES[2], tmp_path, "3.0")
     flags = ("-Werror", "-Wshadow", "-Wconversion", "-Wstrict-prototypes", "-Wmissing-prototypes")

@@ -17,8 +17,8 @@ import pytest
 from native_fmi3_helpers import INSTANCES, Library3, build_native_fmi3, fmpy_loop, simulate_for_comparison
 from native_fmu_helpers import build_native, ecos_leg_rows, ecos_simulation, libraries
 
-from cosim.native_build import RECIPES
-from cosim.scenario import CONNECTIONS
+from fdsc_apps.scenario import CONNECTIONS
+from fmu_export.recipes import RECIPES
 
 ALL = tuple(r.name for r in RECIPES)
 HOST_SOURCE = Path(__file__).parent / "c_host" / "native_host3.c"
@@ -154,7 +154,7 @@ def _ecos(directory: Path, steps: int, step: float) -> np.ndarray:
     from ecospy import EcosSimulation
     from ecospy.EcosSimulationStructure import EcosSimulationStructure
 
-    from cosim.scenario import COMPONENTS
+    from fdsc_apps.scenario import COMPONENTS
 
     structure = EcosSimulationStructure()
     for instance, stem in COMPONENTS:
@@ -172,7 +172,7 @@ def test_ecos_runs_the_fmi3_loop_as_the_fmi2_one(fmi3_dir, fmi2_dir) -> None:
     this FMU.' while loading each FMU, from its placeholder table: the FMU exports fmi3GetVersion.)"""
     ecos_simulation()
     from cosim.master import simulate
-    from cosim.scenario import paper_system
+    from fdsc_apps.scenario import paper_system
 
     step, stop = 1e-3, 2.0
     n = int(round(stop / step))

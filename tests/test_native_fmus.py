@@ -31,7 +31,8 @@ from native_fmu_helpers import (
 )
 from test_reliability import CONTROLLER_INVALID, PLANT_INVALID, REFERENCE_INVALID
 
-from cosim.native_build import RECIPES, build_native_fmu, config_header, native_guid
+from fmu_export.native_build import build_native_fmu, config_header, native_guid
+from fmu_export.recipes import RECIPES
 from fmu_support.variables import DEFAULT_EXPERIMENT
 
 MEASURED = ("l1", "l2", "l3", "gamma", "dl1", "dl2", "dl3", "dgamma")
@@ -128,7 +129,7 @@ def test_binary_has_no_writable_global_data(libs, fmu) -> None:
 
 def test_sources_compile_without_warnings(tmp_path) -> None:
     """The shipped sources/ alone, with -Werror and stricter warnings than the build's."""
-    from cosim.native_build import compile_binary, stage_sources
+    from fmu_export.native_build import compile_binary, stage_sources
 
     for recipe in RECIPES:
         _, _, c_files = stage_sources(recipe, tmp_path / recipe.name)
@@ -665,7 +666,6 @@ def test_a_parameter_appended_to_the_table_is_refused_unless_at_its_start_value(
     (instead of silently simulating without it) and runs unchanged while it keeps its start value."""
     from dataclasses import replace
 
-    from cosim.native_build import NativeRecipe
     from fmu_support.variables import Variable, real
 
     table = RECIPES[0].load_table()
@@ -677,7 +677,7 @@ def test_a_parameter_appended_to_the_table_is_refused_unless_at_its_start_value(
             Variable("extra_mode", "Integer", "parameter", 0, description="Another one"),
         ),
     )
-    recipe = NativeRecipe("Platform4DOF", grown, RECIPES[0].sources)
+    recipe = replace(RECIPES[0], table=grown)
     lib = Library(build_native_fmu(recipe, tmp_path))
     try:
         with NativeSlave(lib, start={"extra_gain": 2.5}) as s:

@@ -32,7 +32,7 @@ from native_fmu_helpers import (
 from native_helpers import SANITIZE
 from test_native_fmus_fuzz import HELPER, sanitizer_runtime
 
-from cosim.native_build import RECIPES
+from fmu_export.recipes import RECIPES
 from vehicle_fmu import manoeuvres as mv
 from vehicle_fmu.parameters import ManoeuvreSettings
 
@@ -377,10 +377,10 @@ def test_refused_steps_are_discarded_with_the_python_message_and_keep_the_state(
 @pytest.mark.slow
 @pytest.mark.parametrize("algorithm", [0, 1])
 def test_the_driving_chain_on_native_fmus_equals_the_python_chain(fmu_dir, native_dir, algorithm) -> None:
-    """cosim.drive's chain (ssp/driving: vehicle -> cueing -> controller -> plant) through the lane change's first
+    """fdsc_apps.drive's chain (ssp/driving: vehicle -> cueing -> controller -> plant) through the lane change's first
     gates, every recorded column bit for bit."""
-    from cosim.drive import driving_system
     from cosim.master import simulate
+    from fdsc_apps.drive import driving_system
 
     parameters = {"cueing.algorithm": algorithm}
     python = simulate(driving_system(fmu_dir, parameters), stop_time=3.5)

@@ -26,10 +26,10 @@ from native_fmu_helpers import (
     run_each_ssp,
 )
 
-from cosim.build import build_all
 from cosim.master import MasterError, System, simulate
-from cosim.scenario import COMPONENTS, CONNECTIONS, paper_system
-from cosim.ssp import build_ssp, load_ssp
+from cosim.ssp import load_ssp
+from fdsc_apps.scenario import COMPONENTS, CONNECTIONS, paper_system
+from fmu_export.build import build_all, build_ssp
 
 HOST_SOURCE = Path(__file__).parent / "c_host" / "native_host.c"
 HEADERS = Path(fmpy.__file__).parent / "c-code"

@@ -17,7 +17,7 @@ from native_fmu_helpers import DISCARD, ERROR, FMUS, OK, Library, NativeSlave, b
 
 from controller_fmu.observer_dsc import improved_parameters
 from cosim.master import simulate
-from cosim.scenario import paper_system
+from fdsc_apps.scenario import paper_system
 
 MEASURED = ("l1", "l2", "l3", "gamma", "dl1", "dl2", "dl3", "dgamma")
 POSE = ("pz", "alpha", "beta")

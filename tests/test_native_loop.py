@@ -17,7 +17,7 @@ from cosim.couplings import COUPLINGS
 from cosim.errors import OptionsError
 from cosim.master import CoSimulation, MasterError, RunOptions, System, simulate
 from cosim.results import statistics_line
-from cosim.scenario import COMPONENTS, CONNECTIONS, paper_system
+from fdsc_apps.scenario import COMPONENTS, CONNECTIONS, paper_system
 
 STOP = 1.0
 
@@ -280,7 +280,7 @@ def test_the_csv_text_without_int128_and_under_ubsan(tmp_path, flags) -> None:
             [native_loop.library.FORMAT_SOURCE],
             tmp_path,
             "fdsc_format",
-            [tmp_path, native_loop.library.FMI_LAYER],
+            [tmp_path, native_loop.library.HERE],
             flags,
         )
     )
@@ -536,8 +536,8 @@ def test_the_c_loop_refuses_a_plan_it_would_overrun() -> None:
 def test_fdsc_run_uses_the_loop_unless_told_not_to(native_dir, tmp_path) -> None:
     import json
 
-    from cosim.cli import main as fdsc
-    from cosim.ssp import build_ssp
+    from fdsc.cli import main as fdsc
+    from fmu_export.build import build_ssp
 
     ssp = build_ssp(tmp_path / "native.ssp", native_dir)
     outputs = {}
@@ -548,3 +548,16 @@ def test_fdsc_run_uses_the_loop_unless_told_not_to(native_dir, tmp_path) -> None
         outputs[bool(flag)] = (statistics["compiled"], output.read_bytes())
     assert outputs[False][0] is True and outputs[True][0] is False
     assert outputs[False][1] == outputs[True][1]  # the same CSV, byte for byte
+
+
+def test_the_loop_is_compiled_under_the_rules_of_the_native_fmus() -> None:
+    """cosim compiles its loop without the FMU packages: its flags, its FMI 2.0 headers and its copy of the
+    floating-point rules (fdsc_fp.h) are those of the native FMUs, so the library stays what it was."""
+    from fmu_export import native_build
+    from fmu_support.recipe import FMI_LAYER
+
+    assert native_loop.library.CFLAGS == native_build.CFLAGS
+    assert native_loop.library.LDFLAGS == native_build.LDFLAGS
+    assert native_loop.library.FMI2_HEADERS == native_build.FMI2_HEADERS
+    assert native_loop.library.fmi2_header_dir() == native_build.fmi2_header_dir()
+    assert native_loop.library.FP_HEADER.read_bytes() == (FMI_LAYER / "fdsc_fp.h").read_bytes()

@@ -23,13 +23,13 @@ import numpy as np
 import pytest
 from native_fmu_helpers import ecos_simulation
 
-from cosim.build import build_all
 from cosim.master import simulate
 from cosim.ssp import load_ssp, read_ssd
 from cosim.ssp.archive import open_package
 from cosim.ssp.model import default_set_names
 from cosim.ssp.reader import list_parameter_sets
 from cosim.ssp.resolver import Resolver
+from fmu_export.build import build_all
 
 pytestmark = pytest.mark.outside_tool
 

@@ -17,8 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim import native_build
-from cosim.build import RECIPES
+from fmu_export.recipes import RECIPES
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("plant_fmu", "controller_fmu", "fmu_support", "vehicle_fmu", "cueing_fmu", "cosim")
@@ -104,10 +103,10 @@ def _check_commands(bin_dir: Path, work: Path, env: dict[str, str]) -> None:
         *(f"{r.name}.fmu" for r in RECIPES),
         "FuzzyDSCPlatform.ssp",
         "DrivingSimulator.ssp",
-        *(f"{r.name}.fmu" for r in native_build.RECIPES),
+        *(f"{r.name}.fmu" for r in RECIPES),
         "FuzzyDSCPlatformNative.ssp",
         "DrivingSimulatorNative.ssp",
-        *(f"{r.name}.fmu" for r in native_build.RECIPES),  # fmus-fmi3/: the native FMUs as FMI 3.0
+        *(f"{r.name}.fmu" for r in RECIPES),  # fmus-fmi3/: the native FMUs as FMI 3.0
         "FuzzyDSCPlatformFMI3.ssp",
     ]
     assert re.fullmatch(r"fdsc_loop-[0-9a-f]{16}\.so", Path(built[-1]).name)  # the compiled stepping loop
@@ -133,7 +132,7 @@ def _check_commands(bin_dir: Path, work: Path, env: dict[str, str]) -> None:
     assert "Fuzzy-DSC" in paper and (work / "results" / "tracking_errors.png").is_file()
     validated = _run([fdsc, "validate"], work, env)
     # the FMUs of the three folders, the five SSPs
-    assert validated.count(": 0 problems") == len(RECIPES) + 2 * len(native_build.RECIPES) + 5
+    assert validated.count(": 0 problems") == len(RECIPES) + 2 * len(RECIPES) + 5
     info = _run([fdsc, "info", "build/FuzzyDSCPlatform.ssp"], work, env)
     assert "connections (20):" in info
     drive = _run(

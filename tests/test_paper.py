@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim.inprocess import COLUMNS, run_in_process
-from cosim.paper import run_controllers, summary_table
 from cosim.results import error_summary
-from cosim.scenario import ERROR_COLUMNS
+from fdsc_apps.inprocess import COLUMNS, run_in_process
+from fdsc_apps.paper import run_controllers, summary_table
+from fdsc_apps.scenario import ERROR_COLUMNS
 
 pytestmark = pytest.mark.slow  # two 10 s runs through the FMUs
 

@@ -13,7 +13,7 @@ from fmi_helpers import Slave
 
 from cosim.master import simulate
 from cosim.results import read_csv
-from cosim.scenario import paper_system
+from fdsc_apps.scenario import paper_system
 
 FMUS = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
 
@@ -135,7 +135,7 @@ def test_two_cosimulations_in_two_threads_match_sequential_runs(fmu_dir) -> None
 
 def test_two_processes_at_once_match_one_at_a_time(fmu_dir, tmp_path) -> None:
     script = (
-        "import sys; from cosim.scenario import paper_system; from cosim.master import simulate; "
+        "import sys; from fdsc_apps.scenario import paper_system; from cosim.master import simulate; "
         "simulate(paper_system(sys.argv[1], use_fuzzy=sys.argv[2] == '1'), stop_time=1.0, "
         "output=sys.argv[3])"
     )

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from controller_fmu.observer_dsc import ObserverGains, improved_parameters
-from cosim.build import build_all
-from cosim.inprocess import COLUMNS, run_in_process
 from cosim.master import simulate
-from cosim.paper import (
+from cosim.results import SimulationResult
+from cosim.ssp import load_ssp
+from fdsc_apps.inprocess import COLUMNS, run_in_process
+from fdsc_apps.paper import (
     CONTROLLERS,
     compare_flavours,
     run_controllers,
@@ -23,9 +24,8 @@ from cosim.paper import (
     true_pose_errors,
     true_pose_table,
 )
-from cosim.results import SimulationResult
-from cosim.scenario import paper_system
-from cosim.ssp import load_ssp
+from fdsc_apps.scenario import paper_system
+from fmu_export.build import build_all
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 SSPS = ("FuzzyDSCPlatform.ssp", "FuzzyDSCPlatformNative.ssp")
@@ -145,8 +145,8 @@ def test_fdsc_paper_measures_that_the_flavours_agree(built, tmp_path) -> None:
 @pytest.mark.slow
 def test_robustness_sweep_worst_corner(built, tmp_path) -> None:
     """The worst corner of the grid (1500 N, CoM (-5, +5) cm, masses x1.2, F_dist +200 N) for both laws."""
-    from cosim.robustness import ROBUSTNESS_METRICS, TARGET_E_L, robustness_sweep
     from cosim.sweep import run_sweep
+    from fdsc_apps.robustness import ROBUSTNESS_METRICS, TARGET_E_L, robustness_sweep
 
     sweep = robustness_sweep(
         drivers=(1500.0,), centres=((-0.05, 0.05),), scales=(1.2,), disturbances=(200.0,)
@@ -182,7 +182,7 @@ def test_robustness_sweep_worst_corner(built, tmp_path) -> None:
 
 
 def test_fdsc_sweep_takes_one_example(capsys) -> None:
-    from cosim.cli import main as fdsc
+    from fdsc.cli import main as fdsc
 
     assert fdsc(["sweep", "--example", "--robustness", "--serial"]) == 1
     assert "two different sweeps" in capsys.readouterr().err

@@ -23,12 +23,13 @@ import pytest
 from lxml import etree
 
 from cosim import ssp as ssp_module
-from cosim.cli import main as cli_main
 from cosim.master import simulate
-from cosim.paths import ssp_source_dir
-from cosim.scenario import CONNECTIONS, paper_system
-from cosim.ssp import SspError, build_ssp, describe_ssp, load_ssp, validate_ssp
+from cosim.ssp import SspError, describe_ssp, load_ssp, validate_ssp
 from cosim.ssp import archive as ssp_archive
+from fdsc.cli import main as cli_main
+from fdsc_apps.scenario import CONNECTIONS, paper_system
+from fmu_export.build import build_ssp
+from fmu_export.paths import ssp_source_dir
 
 SCHEMA_DIR = Path(fmpy.__file__).parent / "ssp" / "schema"
 SOURCES = ssp_source_dir()

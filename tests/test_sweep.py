@@ -10,13 +10,14 @@ import math
 import numpy as np
 import pytest
 
-from cosim import paper
 from cosim import sweep as sw
-from cosim.cli import add_sweep_parser, cmd_sweep
 from cosim.master import simulate
 from cosim.results import error_summary
-from cosim.scenario import paper_system
 from cosim.sweep import Sweep, SweepError, read_table, run_id, run_sweep
+from fdsc.cli import add_sweep_parser, cmd_sweep
+from fdsc_apps import paper
+from fdsc_apps.paper import run_paper_sweep
+from fdsc_apps.scenario import paper_system
 
 STOP = 0.5  # s: short runs; the error window then covers the whole run (it starts at 2 s by default)
 
@@ -88,23 +89,23 @@ def test_bad_values_and_names_are_reported_with_file_and_line_before_running(tmp
     path = tmp_path / "runs.csv"
     path.write_text("plant.m_h,controller.use_fuzzy\n50,true\nheavy,false\n")
     with pytest.raises(SweepError, match=r"runs\.csv, line 3: plant\.m_h: 'heavy' is not a valid Real"):
-        run_sweep(
+        run_paper_sweep(
             Sweep.from_csv(path), fmu_dir=fmu_dir, stop_time=STOP, output=tmp_path / "o.csv", serial=True
         )
     path.write_text("plant.m_h,controller.use_fuzzy\n50,maybe\n")
     with pytest.raises(SweepError, match=r"line 2: controller\.use_fuzzy: 'maybe' is not a valid Boolean"):
-        run_sweep(
+        run_paper_sweep(
             Sweep.from_csv(path), fmu_dir=fmu_dir, stop_time=STOP, output=tmp_path / "o.csv", serial=True
         )
     path.write_text("plant.m_hh\n50\n")
     with pytest.raises(
         SweepError, match=r"line 2: component 'plant' \(Platform4DOF\) has no variable 'm_hh'; did you mean"
     ):
-        run_sweep(
+        run_paper_sweep(
             Sweep.from_csv(path), fmu_dir=fmu_dir, stop_time=STOP, output=tmp_path / "o.csv", serial=True
         )
     with pytest.raises(SweepError, match="cannot be set"):
-        run_sweep(
+        run_paper_sweep(
             [{"controller.F1": 1.0}], fmu_dir=fmu_dir, stop_time=STOP, output=tmp_path / "o.csv", serial=True
         )
     assert not (tmp_path / "o.csv").exists()  # nothing ran
@@ -138,7 +139,7 @@ def test_run_ids_are_stable_and_independent_of_spelling(fmu_dir) -> None:
 # ------------------------------------------------------------------------------------------ metrics, failures
 def test_metrics_equal_a_direct_simulation(tmp_path, fmu_dir) -> None:
     out = tmp_path / "sweep.csv"
-    rows = run_sweep(
+    rows = run_paper_sweep(
         [{"plant.m_h": 60.0, "controller.use_fuzzy": False}],
         fmu_dir=fmu_dir,
         stop_time=1.0,
@@ -172,7 +173,7 @@ def test_metrics_equal_a_direct_simulation(tmp_path, fmu_dir) -> None:
 def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, fmu_dir) -> None:
     out = tmp_path / "sweep.csv"
     runs = [{"plant.m_h": 50.0}, {"plant.m_p": -3.0}, {"controller.tau": 0.0}, {"plant.m_h": 60.0}]
-    rows = run_sweep(runs, fmu_dir=fmu_dir, stop_time=STOP, output=out, serial=True, progress=False)
+    rows = run_paper_sweep(runs, fmu_dir=fmu_dir, stop_time=STOP, output=out, serial=True, progress=False)
     assert [r["status"] for r in rows] == ["ok", "failed", "failed", "ok"]
     assert "m_p must be > 0 kg, got -3.0" in rows[1]["error"] and rows[1]["failed_at_s"] == 0.0
     assert "tau must be > 0 s" in rows[2]["error"]
@@ -186,7 +187,7 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_sweep(tmp_path, fmu_dir) -
 # ------------------------------------------------------------------------------------------ resume
 def test_resume_skips_runs_already_in_the_file(tmp_path, fmu_dir) -> None:
     out = tmp_path / "sweep.csv"
-    first = run_sweep(
+    first = run_paper_sweep(
         [{"plant.m_h": 50.0}, {"plant.m_p": -3.0}],
         fmu_dir=fmu_dir,
         stop_time=STOP,
@@ -195,7 +196,7 @@ def test_resume_skips_runs_already_in_the_file(tmp_path, fmu_dir) -> None:
         progress=False,
     )
     sw.reset_worker_state()
-    again = run_sweep(
+    again = run_paper_sweep(
         [{"plant.m_h": 50.0}, {"plant.m_p": -3.0}, {"plant.m_h": 70.0}],
         fmu_dir=fmu_dir,
         stop_time=STOP,
@@ -210,7 +211,7 @@ def test_resume_skips_runs_already_in_the_file(tmp_path, fmu_dir) -> None:
     assert len(_file_rows(out)) == 3
     # failed runs are retried only on request; the retried row replaces the old one
     sw.reset_worker_state()
-    retried = run_sweep(
+    retried = run_paper_sweep(
         [{"plant.m_h": 50.0}, {"plant.m_p": -3.0}],
         fmu_dir=fmu_dir,
         stop_time=STOP,
@@ -224,24 +225,26 @@ def test_resume_skips_runs_already_in_the_file(tmp_path, fmu_dir) -> None:
     # a sweep killed while writing leaves a partial line: it is dropped and that run computed again
     with out.open("a") as handle:
         handle.write("deadbeef0000,ok,1")
-    rows = run_sweep(
+    rows = run_paper_sweep(
         [{"plant.m_h": 70.0}], fmu_dir=fmu_dir, stop_time=STOP, output=out, serial=True, progress=False
     )
     assert rows[0]["skipped"] is True
     assert [r["run_id"] for r in _file_rows(out)].count("deadbeef0000") == 0
     # other settings for the same runs are refused rather than mixed
     with pytest.raises(SweepError, match="stop time 0.5 s.*this sweep uses 1.0 s"):
-        run_sweep([{"plant.m_h": 50.0}], fmu_dir=fmu_dir, stop_time=1.0, output=out, serial=True)
+        run_paper_sweep([{"plant.m_h": 50.0}], fmu_dir=fmu_dir, stop_time=1.0, output=out, serial=True)
     with pytest.raises(SweepError, match="error window from 0.0 s.*0.25 s"):
-        run_sweep(
+        run_paper_sweep(
             [{"plant.m_h": 50.0}], fmu_dir=fmu_dir, stop_time=STOP, window_start=0.25, output=out, serial=True
         )
 
 
 def test_resume_with_new_parameter_columns_rewrites_the_header(tmp_path, fmu_dir) -> None:
     out = tmp_path / "sweep.csv"
-    run_sweep([{"plant.m_h": 50.0}], fmu_dir=fmu_dir, stop_time=STOP, output=out, serial=True, progress=False)
-    rows = run_sweep(
+    run_paper_sweep(
+        [{"plant.m_h": 50.0}], fmu_dir=fmu_dir, stop_time=STOP, output=out, serial=True, progress=False
+    )
+    rows = run_paper_sweep(
         Sweep.grid({"plant.m_h": [50.0], "controller.k2": [40.0]}) + Sweep.from_runs([{"plant.m_h": 50.0}]),
         fmu_dir=fmu_dir,
         stop_time=STOP,
@@ -258,7 +261,7 @@ def test_resume_with_new_parameter_columns_rewrites_the_header(tmp_path, fmu_dir
 # ------------------------------------------------------------------------------------------ reuse, Dask
 def test_serial_sweep_loads_the_fmus_once(tmp_path, fmu_dir) -> None:
     sw.reset_worker_state()
-    rows = run_sweep(
+    rows = run_paper_sweep(
         Sweep.grid({"plant.m_h": [40.0, 50.0, 60.0]}),
         fmu_dir=fmu_dir,
         stop_time=STOP,
@@ -303,7 +306,7 @@ def test_distributed_equals_serial_and_reuses_instances_per_worker(tmp_path, fmu
     assert set(client.run(_settings).values()) == {tuple(str(v) for v in sw.QUIET_CLUSTER.values())}
     runs = Sweep.grid({"plant.m_h": [40.0, 80.0], "controller.use_fuzzy": [True, False]})
     client.run(sw.reset_worker_state)
-    distributed = run_sweep(
+    distributed = run_paper_sweep(
         runs,
         fmu_dir=fmu_dir,
         stop_time=STOP,
@@ -315,13 +318,13 @@ def test_distributed_equals_serial_and_reuses_instances_per_worker(tmp_path, fmu
     assert sum(s["runs"] for s in states.values()) == 4
     assert all(s["constructions"] <= 1 for s in states.values())  # each worker loaded the FMUs at most once
     assert sum(s["constructions"] for s in states.values()) == len({r["worker"] for r in distributed})
-    serial = run_sweep(
+    serial = run_paper_sweep(
         runs, fmu_dir=fmu_dir, stop_time=STOP, output=tmp_path / "s.csv", serial=True, progress=False
     )
     assert [_metrics(r) for r in distributed] == [_metrics(r) for r in serial]
     assert all(r["status"] == "ok" for r in serial)
     # a second sweep on the same cluster reuses the loaded instances
-    run_sweep(
+    run_paper_sweep(
         Sweep.grid({"plant.m_h": [41.0, 81.0]}),
         fmu_dir=fmu_dir,
         stop_time=STOP,
@@ -339,7 +342,7 @@ def test_distributed_equals_serial_and_reuses_instances_per_worker(tmp_path, fmu
 def test_default_local_cluster_records_failures(tmp_path, fmu_dir) -> None:
     pytest.importorskip("dask.distributed")
     out = tmp_path / "sweep.csv"
-    rows = run_sweep(
+    rows = run_paper_sweep(
         [{"plant.m_h": 50.0}, {"plant.m_p": -3.0}, {"plant.m_h": 60.0}],
         fmu_dir=fmu_dir,
         stop_time=STOP,
@@ -355,7 +358,7 @@ def test_default_local_cluster_records_failures(tmp_path, fmu_dir) -> None:
 
 def test_bad_settings(tmp_path, fmu_dir) -> None:
     with pytest.raises(SweepError, match="whole number of steps"):
-        run_sweep(
+        run_paper_sweep(
             [{"plant.m_h": 1.0}],
             fmu_dir=fmu_dir,
             stop_time=0.5005,
@@ -364,26 +367,27 @@ def test_bad_settings(tmp_path, fmu_dir) -> None:
             serial=True,
         )
     with pytest.raises(SweepError, match="give one of them"):
-        run_sweep([{"plant.m_h": 1.0}], fmu_dir=fmu_dir, output=tmp_path / "o.csv", serial=True, workers=2)
+        run_paper_sweep(
+            [{"plant.m_h": 1.0}], fmu_dir=fmu_dir, output=tmp_path / "o.csv", serial=True, workers=2
+        )
     with pytest.raises(SweepError, match="does not combine"):
-        run_sweep(
+        run_paper_sweep(
             [{"plant.m_h": 1.0}], fmu_dir=fmu_dir, output=tmp_path / "o.csv", scheduler="tcp://x:1", workers=2
         )
     with pytest.raises(SweepError, match="missing"):
-        run_sweep([{"plant.m_h": 1.0}], fmu_dir=tmp_path, output=tmp_path / "o.csv", serial=True)
+        run_paper_sweep([{"plant.m_h": 1.0}], fmu_dir=tmp_path, output=tmp_path / "o.csv", serial=True)
     try:
         import pyarrow  # noqa: F401
     except ImportError:
         with pytest.raises(SweepError, match="pyarrow"):
-            run_sweep([{"plant.m_h": 1.0}], fmu_dir=fmu_dir, output=tmp_path / "o.parquet", serial=True)
+            run_paper_sweep([{"plant.m_h": 1.0}], fmu_dir=fmu_dir, output=tmp_path / "o.parquet", serial=True)
 
 
 def test_sweep_over_an_ssp(tmp_path, fmu_dir) -> None:
-    ssp = pytest.importorskip("cosim.ssp")
-    if not hasattr(ssp, "build_ssp"):
-        pytest.skip("cosim.ssp has no build_ssp")
-    archive = ssp.build_ssp(tmp_path / "FuzzyDSCPlatform.ssp", fmu_dir)
-    rows = run_sweep(
+    from fmu_export.build import build_ssp
+
+    archive = build_ssp(tmp_path / "FuzzyDSCPlatform.ssp", fmu_dir)
+    rows = run_paper_sweep(
         Sweep.grid({"plant.m_h": [50.0], "controller.use_fuzzy": [True, False]}),
         ssp=archive,
         stop_time=STOP,
@@ -490,8 +494,24 @@ def test_cli_grid_serial_resume_and_plot(tmp_path, fmu_dir, capsys) -> None:
 
 
 def test_fdsc_cli_knows_the_sweep_command() -> None:
-    from cosim.cli import build_parser
+    from fdsc.cli import build_parser
 
     args = build_parser().parse_args(["sweep", "--example", "--workers", "2"])
     assert args.func is cmd_sweep and args.example and args.workers == 2
     assert math.isclose(Sweep.grid(paper.example_axes()).runs[-1]["plant.m_h"], 1500 / 9.8)
+
+
+def test_the_generic_runner_is_given_its_metrics_and_its_system(tmp_path, fmu_dir) -> None:
+    """cosim.sweep knows no application: the metrics and how to build a system from a folder of FMUs are
+    arguments (fdsc_apps.paper.run_paper_sweep passes the paper's)."""
+    with pytest.raises(SweepError, match="metrics"):
+        run_sweep([{"plant.m_h": 1.0}], fmu_dir=fmu_dir, output=tmp_path / "o.csv", serial=True)
+    with pytest.raises(SweepError, match="no system from a folder"):
+        run_sweep(
+            [{"plant.m_h": 1.0}],
+            fmu_dir=fmu_dir,
+            output=tmp_path / "o.csv",
+            serial=True,
+            metrics=paper.SWEEP_METRICS,
+        )
+    assert not (tmp_path / "o.csv").exists()

@@ -21,12 +21,12 @@ import pytest
 
 from controller_fmu.reference import MAX_LINE_LENGTH, MAX_TABLE_BYTES
 from cosim import instance as instance_module
-from cosim.build import embed_tables, reference_tables
-from cosim.cli import main as fdsc
 from cosim.errors import FdscError, MasterError
 from cosim.master import System, simulate
-from cosim.paths import ssp_source_dir
 from cosim.ssp import SspError, load_ssp
+from fdsc.cli import main as fdsc
+from fmu_export.build import embed_tables, reference_tables
+from fmu_export.paths import ssp_source_dir
 
 FLAVOURS = ("fmus", "fmus-native", "fmus-fmi3")
 SSPS = {

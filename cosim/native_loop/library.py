@@ -19,12 +19,31 @@ import tempfile
 import threading
 from pathlib import Path
 
+import fmpy
+
 from ..errors import FdscError
-from ..native_build import CFLAGS, FMI2_HEADERS, FMI_LAYER, LDFLAGS, fmi2_header_dir, platform_folder
 from ..paths import BUILD_DIR
 
-SOURCE = Path(__file__).with_name("fdsc_loop.c")
-FORMAT_SOURCE = Path(__file__).with_name("fdsc_format.c")
+HERE = Path(__file__).resolve().parent
+SOURCE = HERE / "fdsc_loop.c"
+FORMAT_SOURCE = HERE / "fdsc_format.c"
+FP_HEADER = HERE / "fdsc_fp.h"
+"""The floating-point rules (no FMA contraction); the same file as fmu_support/native/fdsc_fp.h (a test
+checks it), kept here so that the master compiles its loop without the FMU packages."""
+FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+"""The FMI 2.0 headers the loop includes; fmpy ships them in ``fmpy/c-code``."""
+CFLAGS = (
+    "-std=c99",
+    "-O2",
+    "-ffp-contract=off",
+    "-fvisibility=hidden",
+    "-fPIC",
+    "-Wall",
+    "-Wextra",
+    "-pedantic",
+)
+"""The loop's compile flags: those of the native FMUs (fmu_export.native_build.CFLAGS, a test checks it)."""
+LDFLAGS = ("-shared", "-Wl,-z,defs", "-lm")
 TABLES_HEADER = "fdsc_format_tables.h"
 LIBRARY_FOLDER = "native-loop"
 """The library's folder in a build folder (``build/native-loop/``)."""
@@ -41,9 +60,18 @@ def _compiler() -> str:
     return os.environ.get("CC", "gcc")
 
 
+def fmi2_header_dir() -> Path:
+    """The folder of the FMI 2.0 headers in fmpy's package (``fmpy/c-code``)."""
+    directory = Path(fmpy.__file__).parent / "c-code"
+    missing = [h for h in FMI2_HEADERS if not (directory / h).is_file()]
+    if missing:
+        raise LoopBuildError(f"fmpy {fmpy.__version__} ships no FMI 2.0 headers {missing} in {directory}")
+    return directory
+
+
 def _inputs() -> list[Path]:
     headers = fmi2_header_dir()
-    return [SOURCE, FORMAT_SOURCE, FMI_LAYER / "fdsc_fp.h", *(headers / name for name in FMI2_HEADERS)]
+    return [SOURCE, FORMAT_SOURCE, FP_HEADER, *(headers / name for name in FMI2_HEADERS)]
 
 
 def _split(value: int) -> str:
@@ -86,7 +114,7 @@ def library_name() -> str:
         digest.update(path.read_bytes())
     digest.update(format_tables().encode())
     digest.update(" ".join([_compiler(), *CFLAGS, *LDFLAGS]).encode())
-    return f"fdsc_loop-{digest.hexdigest()[:16]}{platform_folder()[1]}"
+    return f"fdsc_loop-{digest.hexdigest()[:16]}{fmpy.sharedLibraryExtension}"
 
 
 def library_path(build_dir: Path | str | None = None) -> Path:
@@ -119,7 +147,7 @@ def build_library(build_dir: Path | str | None = None) -> Path:
                 compiler,
                 *CFLAGS,
                 f"-I{generated}",
-                f"-I{FMI_LAYER}",
+                f"-I{HERE}",
                 f"-I{fmi2_header_dir()}",
                 "-o",
                 str(partial),

@@ -19,12 +19,14 @@ unbound .ssv file at the system level.  Files that parameters name are resolved 
 Modules: :mod:`~cosim.ssp.archive` (hostile archives refused, the extraction folder's lifetime),
 :mod:`~cosim.ssp.xmlsafety` (no DTD, no network, schemas, prefixes), :mod:`~cosim.ssp.model` (the parsed
 data), :mod:`~cosim.ssp.reader` (SSD and SSV files), :mod:`~cosim.ssp.files` (files named by parameters), :mod:`~cosim.ssp.resolver` (checked against the FMUs,
-:func:`load_ssp`), :mod:`~cosim.ssp.validation`, :mod:`~cosim.ssp.describe`, :mod:`~cosim.ssp.writer`.
+:func:`load_ssp`), :mod:`~cosim.ssp.validation`, :mod:`~cosim.ssp.describe`, :mod:`~cosim.ssp.writer`, :mod:`~cosim.ssp.loop`
+(a flat SSD as plain tuples).
 """
 
 from ..errors import SspError
 from .archive import MAX_COMPRESSION_RATIO, MAX_MEMBERS, MAX_UNCOMPRESSED_BYTES, SspPackage, open_package
 from .describe import describe_ssp
+from .loop import read_loop
 from .model import Ssd
 from .reader import list_parameter_sets, read_ssd
 from .resolver import load_ssp
@@ -44,6 +46,7 @@ __all__ = [
     "build_ssp",
     "describe_ssp",
     "list_parameter_sets",
+    "read_loop",
     "load_ssp",
     "open_package",
     "read_ssd",

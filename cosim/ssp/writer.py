@@ -1,4 +1,4 @@
-"""Writing the SSP archive from the sources (``ssp/``, installed as package data) and the built FMUs."""
+"""Writing an SSP archive from its sources (an SSD, parameter sets, tables) and the built FMUs."""
 
 from __future__ import annotations
 
@@ -10,22 +10,23 @@ import zipfile
 from pathlib import Path, PurePosixPath
 
 from ..errors import MissingFileError, SspError
-from ..paths import SSD_NAME, require_fmus, ssp_source_dir
+from ..paths import SSD_NAME, require_fmus
 from .validation import validate_ssp
 from .xmlsafety import NS, parse_xml, where
 
 
-def build_ssp(target: Path | str, fmu_dir: Path | str, source_dir: Path | str | None = None) -> Path:
+def build_ssp(target: Path | str, fmu_dir: Path | str, source_dir: Path | str) -> Path:
     """Zip ``source_dir``'s SystemStructure.ssd, *.ssv and tables *.csv with the FMUs of ``fmu_dir`` into
     ``target``.
 
-    ``source_dir`` defaults to the installed SSP sources (:func:`cosim.paths.ssp_source_dir`). The archive
+    (The project's sources are :func:`fmu_export.paths.ssp_source_dir`, :func:`fmu_export.build.build_ssp`
+    their default.) The archive
     holds ``SystemStructure.ssd``, ``resources/<name>.ssv``, ``resources/<name>.csv`` (files that parameter
     sets name, resolved there by :mod:`cosim.ssp.files`) and ``resources/<name>.fmu`` for every FMU the SSD
     references; it is validated (:func:`validate_ssp`) before it replaces ``target``.
     """
     target, fmu_dir = Path(target), Path(fmu_dir)
-    source_dir = ssp_source_dir() if source_dir is None else Path(source_dir)
+    source_dir = Path(source_dir)
     ssd_source = source_dir / SSD_NAME
     if not ssd_source.is_file():
         raise MissingFileError(f"{ssd_source} is missing")

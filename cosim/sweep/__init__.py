@@ -4,7 +4,7 @@
 (the results file), :mod:`~cosim.sweep.worker` (one run in a worker process, the instance pool),
 :mod:`~cosim.sweep.runner` (resume, serial or Dask execution). What is measured per run comes from a metrics
 plug-in; the paper loop's (errors, forces, driver weight, its table and figure) is
-:data:`cosim.paper.SWEEP_METRICS`. The command ``fdsc sweep`` is in :mod:`cosim.cli`.
+:data:`fdsc_apps.paper.SWEEP_METRICS`. The command ``fdsc sweep`` is in :mod:`fdsc.cli`.
 """
 
 from ..errors import SweepError
@@ -12,6 +12,7 @@ from .journal import HEAD_COLUMNS, TAIL_COLUMNS, read_table, table_columns
 from .runner import DEFAULT_OUTPUT, QUIET_CLUSTER, default_workers, local_cluster, run_sweep
 from .spec import Sweep, SweepMetrics, prepare_runs, run_id
 from .worker import (
+    FolderSystem,
     SystemSource,
     execute_run,
     release_simulations,
@@ -22,6 +23,7 @@ from .worker import (
 
 __all__ = [
     "DEFAULT_OUTPUT",
+    "FolderSystem",
     "HEAD_COLUMNS",
     "QUIET_CLUSTER",
     "TAIL_COLUMNS",

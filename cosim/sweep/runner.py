@@ -23,12 +23,12 @@ from typing import Any
 
 from ..errors import OptionsError, SweepError
 from ..master import RunOptions
-from ..paper import SWEEP_METRICS
 from ..results import format_cell
 from .journal import append_row, parse_cell, read_journal, table_columns, write_journal, write_parquet
 from .spec import Sweep, SweepMetrics, prepare_runs
 from .worker import (
     MAX_ERROR_TEXT,
+    FolderSystem,
     SystemSource,
     effective_window_start,
     execute_run,
@@ -69,17 +69,22 @@ def run_sweep(
     window_start: float = 2.0,
     parameter_set: str | None = None,
     metrics: SweepMetrics | None = None,
+    default_ssp: Path | str | None = None,
+    folder_system: FolderSystem | None = None,
 ) -> list[dict[str, Any]]:
     """Run every parameter set of ``runs`` and return one row per distinct run, in the sweep's order.
 
     ``runs``: a :class:`Sweep` or a list of {'instance.variable': value}.  System: ``ssp`` (with
-    ``parameter_set``), else the paper loop of ``fmu_dir``, else the default (:func:`resolve_source`).
+    ``parameter_set``), else the ``folder_system`` of ``fmu_dir``, else ``default_ssp`` when it exists, else
+    the ``folder_system``'s default folder (:func:`resolve_source`).
     ``stop_time``/``step`` None: the SSP's DefaultExperiment, else 10 s / 1 ms.  ``output``: the results CSV,
     appended to run by run; runs whose id it already holds are skipped (``retry_failed`` re-runs failed
     ones) and returned from the file with ``skipped=True``; a ``.parquet`` name writes the CSV beside it and a
     Parquet copy at the end (needs pyarrow).  ``serial`` runs here; otherwise on the cluster at ``scheduler``
     or on a LocalCluster of ``workers`` (default: one per core) single-threaded worker processes.
-    ``metrics``: what each run records and computes (default: the paper's, :data:`cosim.paper.SWEEP_METRICS`).
+    ``metrics``: what each run records and computes (required; the paper's is
+    :data:`fdsc_apps.paper.SWEEP_METRICS`, and :func:`fdsc_apps.paper.run_paper_sweep` passes it and the
+    paper loop's system).
     """
     sweep = runs if isinstance(runs, Sweep) else Sweep.from_runs(runs)
     if not len(sweep):
@@ -96,8 +101,9 @@ def run_sweep(
                 f"writing {output} needs pyarrow, which is not installed (fdsc does not depend "
                 "on it); use a .csv output"
             ) from None
-    metrics = SWEEP_METRICS if metrics is None else metrics
-    source = resolve_source(ssp, fmu_dir, parameter_set)
+    if metrics is None:
+        raise SweepError("run_sweep needs the metrics plug-in (metrics=...) that says what each run measures")
+    source = resolve_source(ssp, fmu_dir, parameter_set, default_ssp, folder_system)
     system = source.load()
     experiment = system.metadata.get("default_experiment", {}) or {}
     stop = float(stop_time if stop_time is not None else experiment.get("stop", 10.0))

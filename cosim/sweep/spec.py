@@ -31,7 +31,7 @@ log = logging.getLogger(__name__)
 
 
 class SweepMetrics(Protocol):
-    """What a sweep records and computes per run (the paper's: :data:`cosim.paper.SWEEP_METRICS`).
+    """What a sweep records and computes per run (the paper's: :data:`fdsc_apps.paper.SWEEP_METRICS`).
 
     The object is sent to the worker processes, so it must be picklable (a module-level instance).
     """

@@ -9,6 +9,7 @@ Only plain data (strings, numbers, dicts, the picklable metrics plug-in) crosses
 from __future__ import annotations
 
 import atexit
+import importlib
 import logging
 import os
 import socket
@@ -21,8 +22,7 @@ from typing import Any
 
 from ..errors import MasterError, SweepError
 from ..master import CoSimulation, RunOptions
-from ..paths import DEFAULT_SSP, FMU_DIR, require_fmus
-from ..scenario import FMU_STEMS, paper_system
+from ..paths import require_fmus
 from ..ssp import load_ssp
 from ..system import System
 from .spec import SweepMetrics
@@ -34,19 +34,37 @@ MAX_ERROR_TEXT = 2000
 
 
 @dataclass(frozen=True)
+class FolderSystem:
+    """How a sweep builds its system from a folder of FMUs (the application's loop, named so that it travels
+    to the workers as plain data): ``kind`` labels it in the results file (``kind:folder``), ``factory`` is
+    ``module:function`` called with the folder, ``stems`` the FMUs it needs and ``default_folder`` where
+    they are when no folder is given."""
+
+    kind: str
+    factory: str
+    stems: tuple[str, ...]
+    default_folder: str | None = None
+
+    def build(self, folder: Path) -> System:
+        module, function = self.factory.split(":")
+        return getattr(importlib.import_module(module), function)(folder)
+
+
+@dataclass(frozen=True)
 class SystemSource:
     """How a process builds the sweep's system: ``kind`` 'ssp' (``path`` = the .ssp, ``parameter_set``) or
-    'paper' (``path`` = the FMU folder of :func:`cosim.scenario.paper_system`).  Plain, picklable data."""
+    the ``kind`` of a :class:`FolderSystem` (``path`` = its FMU folder).  Plain, picklable data."""
 
     kind: str
     path: str
     parameter_set: str | None = None
+    folder_system: FolderSystem | None = None
 
     def load(self) -> System:
         if self.kind == "ssp":
             return load_ssp(self.path, parameter_set=self.parameter_set)
-        if self.kind == "paper":
-            return paper_system(Path(self.path))
+        if self.folder_system is not None and self.kind == self.folder_system.kind:
+            return self.folder_system.build(Path(self.path))
         raise SweepError(f"unknown system source kind {self.kind!r}")
 
     def describe(self) -> str:
@@ -55,10 +73,14 @@ class SystemSource:
 
 
 def resolve_source(
-    ssp: Path | str | None = None, fmu_dir: Path | str | None = None, parameter_set: str | None = None
+    ssp: Path | str | None = None,
+    fmu_dir: Path | str | None = None,
+    parameter_set: str | None = None,
+    default_ssp: Path | str | None = None,
+    folder_system: FolderSystem | None = None,
 ) -> SystemSource:
-    """The system to sweep: ``ssp`` if given; else the paper loop of ``fmu_dir`` if given; else
-    build/FuzzyDSCPlatform.ssp when it exists; else the paper loop of build/fmus."""
+    """The system to sweep: ``ssp`` if given; else the ``folder_system`` of ``fmu_dir`` if given; else
+    ``default_ssp`` when it exists; else the ``folder_system`` of its default folder."""
     if ssp is not None and fmu_dir is not None:
         raise SweepError("give either an SSP or an FMU folder, not both")
     if ssp is not None:
@@ -66,13 +88,17 @@ def resolve_source(
         if not path.exists():
             raise SweepError(f"SSP {path} does not exist")
         return SystemSource("ssp", str(path.resolve()), parameter_set)
-    if fmu_dir is None and DEFAULT_SSP.exists():
-        return SystemSource("ssp", str(DEFAULT_SSP.resolve()), parameter_set)
+    if fmu_dir is None and default_ssp is not None and Path(default_ssp).exists():
+        return SystemSource("ssp", str(Path(default_ssp).resolve()), parameter_set)
     if parameter_set is not None:
         raise SweepError("a parameter set needs an SSP; run 'fdsc build' first or name the .ssp file")
-    folder = Path(fmu_dir) if fmu_dir is not None else FMU_DIR
-    require_fmus(folder, FMU_STEMS, error=SweepError)
-    return SystemSource("paper", str(folder.resolve()))
+    if folder_system is None:
+        raise SweepError("name the .ssp file to sweep: this sweep builds no system from a folder of FMUs")
+    if fmu_dir is None and folder_system.default_folder is None:
+        raise SweepError("name the .ssp file or the FMU folder to sweep")
+    folder = Path(fmu_dir) if fmu_dir is not None else Path(str(folder_system.default_folder))
+    require_fmus(folder, folder_system.stems, error=SweepError)
+    return SystemSource(folder_system.kind, str(folder.resolve()), folder_system=folder_system)
 
 
 # ============================================================================================ the pool

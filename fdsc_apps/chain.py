@@ -10,12 +10,12 @@ from __future__ import annotations
 
 from controller_fmu.dsc import DSCController, DSCGains, reference_to_joint_space
 from controller_fmu.fuzzy import default_channels
+from cueing_fmu.washout import FLAG_NAMES, OUTPUT_NAMES, CueingCore, CueingSettings
 from plant_fmu.parameters import PlatformParameters
 from plant_fmu.platform import IntegratorSettings, PlatformSimulator
 from vehicle_fmu.core import PREVIEW_POINTS, PREVIEW_SIGNALS, SAMPLE_NAMES, VehicleManoeuvreCore
 from vehicle_fmu.parameters import DriverSettings, ManoeuvreSettings, VehicleParameters
-
-from .washout import FLAG_NAMES, OUTPUT_NAMES, CueingCore, CueingSettings
+from vehicle_fmu.table import SignalTable
 
 PREVIEW_NAMES = tuple(f"{name}_preview_{k + 1}" for name in PREVIEW_SIGNALS for k in range(PREVIEW_POINTS))
 
@@ -27,7 +27,7 @@ def run_chain(
     step: float = 1e-3,
     vehicle: VehicleParameters | None = None,
     plant: PlatformParameters | None = None,
-    table=None,
+    table: SignalTable | None = None,
 ) -> dict[str, list[float]]:
     """Simulate the four components for stop_time [s]; columns named like the master's (``plant.l1``...)."""
     vehicle_core = VehicleManoeuvreCore(

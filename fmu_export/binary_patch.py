@@ -36,7 +36,7 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-from .errors import BinaryPatchError
+from cosim.errors import BinaryPatchError
 
 log = logging.getLogger(__name__)
 

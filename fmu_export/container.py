@@ -2,7 +2,7 @@
 
 ``build_container`` nests MotionReference, FuzzyDSCController and Platform4DOF in
 ``FuzzyDSCPlatformSystem.fmu`` (``fmpy.container_fmu``: ``resources/container.json`` plus fmpy's prebuilt
-``container_fmu`` binary) with the connections of :data:`cosim.scenario.CONNECTIONS` inside.
+``container_fmu`` binary) with the connections of :data:`CONNECTIONS` (the SSD's) inside.
 
 How fmpy 0.3.32's container steps (its Rust source, ``native/container-fmu/container-fmu/src/lib.rs``):
 
@@ -37,11 +37,17 @@ from fmpy.container_fmu.cli import create_container_fmu
 from fmpy.container_fmu.config import Component, Configuration, Connection
 from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
 
-from .errors import SystemDefinitionError
-from .fmu_info import FmuInfo, connection_problem, feed, read_fmu_info
-from .paths import FMU_DIR, require_fmus
-from .scenario import COMPONENTS, CONNECTIONS
-from .system import split_name
+from cosim.errors import SystemDefinitionError
+from cosim.fmu_info import FmuInfo, connection_problem, feed, read_fmu_info
+from cosim.paths import SSD_NAME, require_fmus
+from cosim.ssp import read_loop
+from cosim.system import split_name
+
+from .paths import FMU_DIR, ssp_source_dir
+
+COMPONENTS, CONNECTIONS = read_loop(ssp_source_dir() / SSD_NAME)
+"""The paper loop of the SSP sources (``ssp/SystemStructure.ssd``): (instance, FMU file stem) and
+(source, target), in document order, the order the container updates the connections in."""
 
 CONTAINER_NAME = "FuzzyDSCPlatformSystem"
 FIXED_STEP = 1e-3
@@ -195,7 +201,7 @@ def container_configuration(
         author="fdsc developers",
         version="0.1.0",
         license="MIT",
-        generationTool="fdsc cosim.container (fmpy.container_fmu)",
+        generationTool="fdsc fmu_export.container (fmpy.container_fmu)",
         variableNamingConvention="structured",
         defaultExperiment=DefaultExperiment(startTime="0", stopTime="10", stepSize=repr(fixed_step)),
         coSimulation=CoSimulation(
@@ -220,7 +226,7 @@ def build_container(
 ) -> Path:
     """Write the container FMU ``target`` from the FMUs in ``fmu_dir`` and return its path.
 
-    ``connections`` (default :data:`~cosim.scenario.CONNECTIONS`) also fixes the order in which the
+    ``connections`` (default :data:`CONNECTIONS`) also fixes the order in which the
     container updates them after each step, which decides its coupling scheme (see the module docstring).
     """
     target = Path(target).resolve()

@@ -16,10 +16,9 @@ from controller_fmu.dsc import DSCGains, reference_to_joint_space
 from controller_fmu.fuzzy import default_channels
 from controller_fmu.observer_dsc import LAW_PAPER, ObserverGains, make_controller
 from controller_fmu.reference import ReferenceSettings, reference_pose
+from cosim.results import SimulationResult
 from plant_fmu.parameters import PlatformParameters
 from plant_fmu.platform import IntegratorSettings, PlatformSimulator
-
-from .results import SimulationResult
 
 MEASURED = (
     "plant.l1",

@@ -20,11 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from cosim.errors import CommandError, ResultsFileError
+from cosim.results import SimulationResult, read_csv
 from plant_fmu.kinematics import forward_kinematics, joint_positions
 from plant_fmu.parameters import PlatformParameters
-
-from .errors import CommandError, ResultsFileError
-from .results import SimulationResult, read_csv
 
 LEGS = ("l1", "l2", "l3", "gamma")
 """The plant outputs the animation needs (with ``time``)."""

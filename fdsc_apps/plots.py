@@ -10,7 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .results import SimulationResult  # noqa: E402
+from cosim.results import SimulationResult  # noqa: E402
 
 POSE_PANELS = (
     ("pz", "p_z [m]", 1.0),

@@ -10,13 +10,12 @@ can rebuild ``binaries/`` from them alone (``fmpy compile``); here gcc compiles
 
 Every function takes ``fmi_version`` (``"2.0"``, the default, or ``"3.0"``): the FMI 3.0 flavour is the same
 model over ``fmi3Functions.c``, with the FMI 3.0 headers, ``binaries/x86_64-linux`` and
-``sources/buildDescription.xml`` (the XML writers are in :mod:`cosim.native_md`).
+``sources/buildDescription.xml`` (the XML writers are in :mod:`fmu_export.native_md`).
 """
 
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 import logging
 import os
@@ -27,19 +26,17 @@ import tempfile
 import uuid
 import zipfile
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
 
+from fmu_support.recipe import ROOT, FmuRecipe
 from fmu_support.variables import FmuTable
 
 from .native_md import build_description, model_description, time_value_reference
 from .paths import NATIVE_FMU_DIR
+from .recipes import RECIPES
 
-ROOT = Path(__file__).resolve().parent.parent
-FMI_LAYER = ROOT / "fmu_support" / "native"
-LAYER_SOURCES = ("fdsc_repr.c", "fdsc_instance.c", "fmi2Functions.c")
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 FMI3_WORDS = {
@@ -88,122 +85,6 @@ _C_VARIABILITIES = {
     "continuous": "FDSC_CONTINUOUS",
     "constant": "FDSC_CONSTANT",
 }
-
-
-@dataclass(frozen=True)
-class NativeRecipe:
-    """One native FMU: its variable table (``module:attribute``) and the C sources of its core and adapter."""
-
-    name: str
-    table: str | FmuTable
-    """The FmuTable, or where to import it from (``module:attribute``)."""
-    sources: tuple[str, ...]
-    """C files relative to the repository root (the layer's files are added); their folders' headers go too."""
-
-    def load_table(self) -> FmuTable:
-        """The FmuTable of :attr:`table` (imported when it is named)."""
-
-        if isinstance(self.table, FmuTable):
-            return self.table
-        module, attribute = self.table.split(":")
-        return getattr(importlib.import_module(module), attribute)
-
-    def source_paths(self, fmi_version: str = "2.0") -> list[Path]:
-        """Every C source and header that goes into ``sources/``, layer first, without duplicates."""
-        files = [FMI_LAYER / "fdsc_fp.h", FMI_LAYER / "fdsc_repr.h", FMI_LAYER / "fdsc_instance.h"]
-        files += [FMI_LAYER / s for s in layer_sources(fmi_version)]
-        folders: list[Path] = []
-        for source in self.sources:
-            path = ROOT / source
-            files.append(path)
-            if path.parent not in folders:
-                folders.append(path.parent)
-        for folder in folders:
-            files += sorted(folder.glob("*.h"))
-        unique: list[Path] = []
-        for path in files:
-            if path not in unique:
-                unique.append(path)
-        names = [p.name for p in unique]
-        duplicates = sorted({n for n in names if names.count(n) > 1})
-        if duplicates:
-            raise ValueError(f"{self.name}: sources/ is flat, but these names occur twice: {duplicates}")
-        return unique
-
-
-def layer_sources(fmi_version: str = "2.0") -> tuple[str, ...]:
-    """The shared layer's C files for an FMI version (fmi2Functions.c or fmi3Functions.c)."""
-    if fmi_version not in ("2.0", "3.0"):
-        raise ValueError(f"fmi_version must be '2.0' or '3.0', got {fmi_version!r}")
-    return LAYER_SOURCES if fmi_version == "2.0" else (*LAYER_SOURCES[:-1], "fmi3Functions.c")
-
-
-RECIPES: tuple[NativeRecipe, ...] = (
-    NativeRecipe(
-        "Platform4DOF",
-        "plant_fmu.variables:PLATFORM",
-        (
-            "plant_fmu/native/dynamics_generated.c",
-            "plant_fmu/native/kinematics.c",
-            "plant_fmu/native/platform.c",
-            "plant_fmu/native/noise.c",
-            "plant_fmu/native/model.c",
-        ),
-    ),
-    NativeRecipe(
-        "FuzzyDSCController",
-        "controller_fmu.variables:CONTROLLER",
-        (
-            "plant_fmu/native/dynamics_generated.c",
-            "plant_fmu/native/kinematics.c",
-            "controller_fmu/native/fdsc_message.c",
-            "controller_fmu/native/robot.c",
-            "controller_fmu/native/fuzzy.c",
-            "controller_fmu/native/dsc.c",
-            "controller_fmu/native/observer_dsc.c",
-            "controller_fmu/native/controller_model.c",
-        ),
-    ),
-    NativeRecipe(
-        "MotionReference",
-        "controller_fmu.variables:REFERENCE",
-        (
-            "plant_fmu/native/kinematics.c",
-            "controller_fmu/native/fdsc_message.c",
-            "controller_fmu/native/robot.c",
-            "controller_fmu/native/csv_table.c",
-            "controller_fmu/native/reference.c",
-            "controller_fmu/native/reference_model.c",
-        ),
-    ),
-    NativeRecipe(
-        "VehicleManoeuvre",
-        "vehicle_fmu.variables:VEHICLE_MANOEUVRE",
-        (
-            "controller_fmu/native/fdsc_message.c",
-            "controller_fmu/native/csv_table.c",
-            "vehicle_fmu/native/vehicle_parameters.c",
-            "vehicle_fmu/native/single_track.c",
-            "vehicle_fmu/native/manoeuvres.c",
-            "vehicle_fmu/native/signal_table.c",
-            "vehicle_fmu/native/vehicle_core.c",
-            "vehicle_fmu/native/vehicle_model.c",
-        ),
-    ),
-    NativeRecipe(
-        "MotionCueing",
-        "cueing_fmu.variables:MOTION_CUEING",
-        (
-            "plant_fmu/native/kinematics.c",
-            "controller_fmu/native/fdsc_message.c",
-            "cueing_fmu/native/linear.c",
-            "cueing_fmu/native/perception.c",
-            "cueing_fmu/native/mpc.c",
-            "cueing_fmu/native/washout.c",
-            "cueing_fmu/native/cueing_model.c",
-        ),
-    ),
-)
 
 
 # ---------------------------------------------------------------------------------------------- text
@@ -267,7 +148,7 @@ def config_header(table: FmuTable, guid: str, fmi_version: str = "2.0") -> str:
     of the layer's messages and the value reference of ``time``).
     """
     lines = [
-        f"/* {table.model_name}: generated by cosim/native_build.py from its FmuTable; do not edit. */",
+        f"/* {table.model_name}: generated by fmu_export/native_build.py from its FmuTable; do not edit. */",
         "#ifndef FDSC_CONFIG_H",
         "#define FDSC_CONFIG_H",
         "",
@@ -344,7 +225,7 @@ def platform_folder(fmi_version: str = "2.0") -> tuple[str, str]:
 
 
 def stage_sources(
-    recipe: NativeRecipe, sources_dir: Path, fmi_version: str = "2.0"
+    recipe: FmuRecipe, sources_dir: Path, fmi_version: str = "2.0"
 ) -> tuple[FmuTable, str, list[str]]:
     """Copy the recipe's C files, the FMI headers and the generated config into ``sources_dir``.
 
@@ -412,7 +293,7 @@ def _zip_folder(folder: Path, target: Path) -> None:
 
 
 def build_native_fmu(
-    recipe: NativeRecipe,
+    recipe: FmuRecipe,
     dest: Path = NATIVE_FMU_DIR,
     extra_flags: Sequence[str] = (),
     binary: bool = True,

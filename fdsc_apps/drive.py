@@ -1,8 +1,8 @@
 """The driving simulator end to end: vehicle -> cueing -> controller -> plant, run, judged and plotted.
 
 The system is defined once, in the SSP source ``ssp/driving/SystemStructure.ssd`` (installed as package data
-``cosim.ssp_sources/driving``): ``fdsc build`` zips it with the FMUs and its parameter sets into
-``build/DrivingSimulator.ssp`` (:func:`build_driving_ssp`), and :func:`driving_system` reads its components
+``fmu_export.ssp_sources/driving``): ``fdsc build`` zips it with the FMUs and its parameter sets into
+``build/DrivingSimulator.ssp`` (:func:`fmu_export.build.build_driving_ssp`), and :func:`driving_system` reads its components
 and connections for a run from a folder of FMUs. ``fdsc drive`` (:func:`run_drive`) runs one manoeuvre with
 one cueing algorithm through that SSP and writes ``drive.csv`` (``instance.variable`` columns, the vehicle's
 preview outputs left out), ``metrics.json`` (per head channel: RMSE, normalised correlation, delay, false-cue
@@ -21,32 +21,26 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.errors import CommandError
+from cosim.fmu_info import convert_value, read_fmu_info
+from cosim.master import simulate
+from cosim.paths import BUILD_DIR, SSD_NAME, require_fmus
+from cosim.results import SimulationResult
+from cosim.ssp import load_ssp, read_loop
+from cosim.system import System
 from cueing_fmu.assessment import assess
 from cueing_fmu.metrics import perceived_signals
 from cueing_fmu.perception import CHANNELS, THRESHOLDS
+from fmu_export.paths import DRIVING_SSP_NAME, FMU_DIR, driving_source_dir
 from vehicle_fmu.manoeuvres import manoeuvre_end_time
 from vehicle_fmu.parameters import ManoeuvreSettings
 from vehicle_fmu.table import TableError, load_table
 
-from .errors import CommandError, MissingFileError
-from .fmu_info import convert_value, read_fmu_info
-from .master import simulate
-from .paths import BUILD_DIR, FMU_DIR, SSD_NAME, require_fmus, ssp_source_dir
-from .results import SimulationResult
-from .scenario import read_loop
-from .ssp import build_ssp, load_ssp
-from .system import System
+from .choices import CUEINGS, MANOEUVRES
 
-DRIVING_SSP_NAME = "DrivingSimulator.ssp"
-"""The driving simulator's SSP archive, written by ``fdsc build`` beside ``FuzzyDSCPlatform.ssp``."""
 DRIVING_SSP = BUILD_DIR / DRIVING_SSP_NAME
-DRIVING_SOURCES = "driving"
-"""Sub-folder of the SSP sources (``ssp/``) that holds the driving simulator's SSD and parameter sets."""
+"""The driving simulator's SSP archive, written by ``fdsc build`` beside ``FuzzyDSCPlatform.ssp``."""
 
-MANOEUVRES = {"iso3888": 0, "braking": 1, "sine-steer": 2}
-"""``fdsc drive --manoeuvre`` names -> the VehicleManoeuvre FMU's ``manoeuvre`` (3 is a CSV file)."""
-CUEINGS = {"classical": 0, "improved": 1, "none": 2}
-"""``fdsc drive --cueing`` names -> the MotionCueing FMU's ``algorithm``."""
 TABLE_MANOEUVRE = 3
 
 SETTLE = 10.0
@@ -56,19 +50,6 @@ REST_RUN = 3.0
 METRIC_KEYS = ("rmse", "npc", "delay_s", "false_cue_fraction")
 """Per channel, what ``metrics.json`` holds."""
 POSE_NAMES = ("pz", "alpha", "beta", "gamma")
-
-
-def driving_source_dir() -> Path:
-    """The driving simulator's SSP sources: ``SystemStructure.ssd`` and the parameter sets ``*.ssv``."""
-    folder = ssp_source_dir() / DRIVING_SOURCES
-    if not (folder / SSD_NAME).is_file():
-        raise MissingFileError(f"{folder / SSD_NAME} is missing: the driving simulator's SSP source")
-    return folder
-
-
-def build_driving_ssp(target: Path | str, fmu_dir: Path | str) -> Path:
-    """``build/DrivingSimulator.ssp`` from ``ssp/driving/`` and the FMUs of ``fmu_dir`` (validated first)."""
-    return build_ssp(target, fmu_dir, driving_source_dir())
 
 
 @functools.lru_cache(maxsize=1)
@@ -438,7 +419,6 @@ __all__ = [
     "MANOEUVRES",
     "DriveRun",
     "Manoeuvre",
-    "build_driving_ssp",
     "default_stop_time",
     "driving_system",
     "load_driving",

@@ -4,8 +4,9 @@ Every FMU bundles, under ``resources/<package>/``, only modules the slave script
 each other, found with :func:`runtime_modules`; see :func:`bundled_modules`): no generator, reference-result
 writer, data files, images, READMEs or C sources. pythonfmu puts ``resources/`` first on ``sys.path``.
 
-Adding an FMU is one more :class:`FmuRecipe` in :data:`RECIPES`; adding a build step (a native flavour, a
-second SSP) is one more line in :func:`build_all`.
+Adding an FMU is one more :class:`~fmu_support.recipe.FmuRecipe` in its package's ``recipe.py``, registered
+in pyproject.toml (:mod:`fmu_export.recipes`); adding a build step (a native flavour, a second SSP) is one
+more line in :func:`build_all`.
 
 Tables travel with the system: :func:`build_all` puts the SSP sources' tables (``ssp/*.csv``, named by
 parameter sets) and the user's ``--table`` files into the MotionReference FMU's ``resources/`` of every
@@ -25,69 +26,35 @@ import sys
 import tempfile
 import zipfile
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 from pythonfmu.builder import FmuBuilder
 
 from controller_fmu.reference import TableError, load_table
+from cosim import ssp
+from cosim.errors import FdscError, MissingFileError
+from cosim.native_loop import build_library
+from cosim.paths import BUILD_DIR
+from fmu_support.recipe import ROOT, FmuRecipe
 
 from .binary_patch import repair_fmu
 from .container import build_container
-from .drive import DRIVING_SSP_NAME, build_driving_ssp
-from .errors import FdscError, MissingFileError
 from .native_build import build_native_fmus
-from .native_loop import build_library
 from .paths import (
-    BUILD_DIR,
     DRIVING_NATIVE_SSP_NAME,
+    DRIVING_SSP_NAME,
     FMI3_SSP_NAME,
     FMU_DIR,
     NATIVE_FMI3_FMU_DIR,
     NATIVE_FMU_DIR,
     NATIVE_SSP_NAME,
     SSP_NAME,
+    driving_source_dir,
     ssp_source_dir,
 )
-from .ssp import build_ssp
-
-ROOT = Path(__file__).resolve().parent.parent
-"""The folder that holds the packages (the repository in a checkout, site-packages when installed)."""
+from .recipes import RECIPES
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class FmuRecipe:
-    """What goes into one FMU: its model identifier, slave script and the packages (beside ``cosim``) whose
-    modules it may import."""
-
-    name: str
-    script: Path
-    packages: tuple[str, ...]
-
-
-RECIPES: tuple[FmuRecipe, ...] = (
-    FmuRecipe("Platform4DOF", ROOT / "plant_fmu" / "platform4dof_fmu.py", ("plant_fmu", "fmu_support")),
-    FmuRecipe(
-        "FuzzyDSCController",
-        ROOT / "controller_fmu" / "fuzzy_dsc_controller_fmu.py",
-        ("controller_fmu", "plant_fmu", "fmu_support"),
-    ),
-    FmuRecipe(
-        "MotionReference",
-        ROOT / "controller_fmu" / "motion_reference_fmu.py",
-        ("controller_fmu", "plant_fmu", "fmu_support"),
-    ),
-    FmuRecipe(
-        "VehicleManoeuvre", ROOT / "vehicle_fmu" / "vehicle_manoeuvre_fmu.py", ("vehicle_fmu", "fmu_support")
-    ),
-    FmuRecipe(
-        "MotionCueing",
-        ROOT / "cueing_fmu" / "motion_cueing_fmu.py",
-        ("cueing_fmu", "plant_fmu", "fmu_support"),
-    ),
-)
 
 
 def available_recipes() -> tuple[FmuRecipe, ...]:
@@ -220,7 +187,7 @@ def build_fmu(recipe: FmuRecipe, dest: Path | str = FMU_DIR) -> Path:
         finally:
             sys.path[:] = saved_path
             sys.modules.pop(recipe.script.stem, None)
-    # pythonfmu 0.7.0's Linux binary writes into freed memory at exit (cosim/binary_patch.py)
+    # pythonfmu 0.7.0's Linux binary writes into freed memory at exit (fmu_export/binary_patch.py)
     repair_fmu(path)
     log.info("built %s", path)
     return Path(path)
@@ -232,7 +199,7 @@ def build_fmus(dest: Path | str = FMU_DIR) -> list[Path]:
 
 
 # ------------------------------------------------------------------------------------------ tables
-TABLE_FMU = "MotionReference"
+TABLE_FMU = next(r.name for r in RECIPES if r.carries_tables)
 """The FMU whose ``resources/`` carries the reference tables (its ``table_file`` parameter names them)."""
 
 
@@ -288,6 +255,26 @@ def embed_tables(fmu: Path | str, tables: Sequence[Path]) -> Path:
     return fmu
 
 
+def embed_resources(fmu_dir: Path, recipes: Iterable[FmuRecipe], tables: Sequence[Path]) -> None:
+    """Put each recipe's resources, and the reference ``tables`` into those that carry them, into its FMU
+    in ``fmu_dir`` (:func:`embed_tables`)."""
+    for recipe in recipes:
+        carried = [*recipe.resource_paths(), *(tables if recipe.carries_tables else ())]
+        embed_tables(fmu_dir / f"{recipe.name}.fmu", carried)
+
+
+# ------------------------------------------------------------------------------------------ SSPs
+def build_ssp(target: Path | str, fmu_dir: Path | str, source_dir: Path | str | None = None) -> Path:
+    """:func:`cosim.ssp.build_ssp` from the project's SSP sources (``ssp/``, installed as package data;
+    :func:`~fmu_export.paths.ssp_source_dir`) unless ``source_dir`` names others."""
+    return ssp.build_ssp(target, fmu_dir, ssp_source_dir() if source_dir is None else source_dir)
+
+
+def build_driving_ssp(target: Path | str, fmu_dir: Path | str) -> Path:
+    """``build/DrivingSimulator.ssp`` from ``ssp/driving/`` and the FMUs of ``fmu_dir`` (validated first)."""
+    return ssp.build_ssp(target, fmu_dir, driving_source_dir())
+
+
 def build_all(
     dest: Path | str = BUILD_DIR, container: bool = False, tables: Iterable[Path | str] = ()
 ) -> list[Path]:
@@ -297,19 +284,19 @@ def build_all(
     dest = Path(dest)
     carried = reference_tables(tables)
     outputs = build_fmus(dest / "fmus")
-    embed_tables(dest / "fmus" / f"{TABLE_FMU}.fmu", carried)
+    embed_resources(dest / "fmus", available_recipes(), carried)
     outputs.append(build_ssp(dest / SSP_NAME, dest / "fmus"))
     outputs.append(build_driving_ssp(dest / DRIVING_SSP_NAME, dest / "fmus"))  # the driving simulator
     # the native (C) flavour: fmus-native/, *Native.ssp (its tables embedded before its SSP is zipped)
     native_dir = dest / NATIVE_FMU_DIR.name
     outputs.extend(build_native_fmus(native_dir))
-    embed_tables(native_dir / f"{TABLE_FMU}.fmu", carried)
+    embed_resources(native_dir, RECIPES, carried)
     outputs.append(build_ssp(dest / NATIVE_SSP_NAME, native_dir))
     outputs.append(build_driving_ssp(dest / DRIVING_NATIVE_SSP_NAME, native_dir))
     # the native flavour as FMI 3.0: fmus-fmi3/ (its tables embedded too)
     fmi3_dir = dest / NATIVE_FMI3_FMU_DIR.name
     outputs.extend(build_native_fmus(fmi3_dir, fmi_version="3.0"))
-    embed_tables(fmi3_dir / f"{TABLE_FMU}.fmu", carried)
+    embed_resources(fmi3_dir, RECIPES, carried)
     outputs.append(build_ssp(dest / FMI3_SSP_NAME, fmi3_dir))
     outputs.append(build_library(dest))  # the compiled stepping loop for native systems: native-loop/
     if container:

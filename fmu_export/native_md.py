@@ -103,7 +103,7 @@ def model_description(
             "fmiVersion": fmi_version,
             "modelName": table.model_name,
             "guid" if fmi2 else "instantiationToken": guid,
-            "generationTool": "fdsc cosim.native_build",
+            "generationTool": "fdsc fmu_export.native_build",
             "variableNamingConvention": "structured",
             "description": table.description,
             "author": table.author,

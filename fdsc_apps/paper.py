@@ -16,15 +16,17 @@ from typing import Any
 import numpy as np
 
 from controller_fmu.observer_dsc import improved_parameters
+from cosim.errors import FdscError, SweepError
+from cosim.master import simulate
+from cosim.paths import BUILD_DIR
+from cosim.results import SimulationResult, error_summary, format_cell, statistics_line
+from cosim.ssp import load_ssp
+from cosim.sweep import run_sweep
+from fmu_export.paths import DEFAULT_SSP, FMU_DIR, NATIVE_SSP_NAME
 from plant_fmu.kinematics import inverse_kinematics
 from plant_fmu.parameters import PlatformParameters
 
-from .errors import FdscError, SweepError
-from .master import simulate
-from .paths import BUILD_DIR, DEFAULT_SSP, FMU_DIR, NATIVE_SSP_NAME
-from .results import SimulationResult, error_summary, format_cell, statistics_line
-from .scenario import ERROR_COLUMNS, paper_system
-from .ssp import load_ssp
+from .scenario import ERROR_COLUMNS, PAPER_FOLDER, paper_system
 
 
 @dataclass(frozen=True)
@@ -294,7 +296,15 @@ class PaperSweepMetrics:
 
 
 SWEEP_METRICS = PaperSweepMetrics()
-"""The metrics plug-in of sweeps of the paper loop (the default of :func:`cosim.sweep.run_sweep`)."""
+"""The metrics plug-in of sweeps of the paper loop (the default of :func:`run_paper_sweep`)."""
+
+
+def run_paper_sweep(runs: Any, **options: Any) -> list[dict[str, Any]]:
+    """:func:`cosim.sweep.run_sweep` of the paper loop: ``ssp=`` if given, else the loop of ``fmu_dir=``
+    (:data:`~fdsc_apps.scenario.PAPER_FOLDER`), else build/FuzzyDSCPlatform.ssp when it exists, else the loop
+    of build/fmus; with the paper's metrics (:data:`SWEEP_METRICS`) unless ``metrics=`` names others."""
+    options.setdefault("metrics", SWEEP_METRICS)
+    return run_sweep(runs, default_ssp=DEFAULT_SSP, folder_system=PAPER_FOLDER, **options)
 
 
 def _label(parameters: Mapping[str, Any]) -> str:

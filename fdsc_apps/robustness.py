@@ -18,12 +18,12 @@ from typing import Any
 import numpy as np
 
 from controller_fmu.observer_dsc import improved_parameters
+from cosim.errors import SweepError
+from cosim.results import SimulationResult
+from cosim.sweep.spec import Sweep
 from plant_fmu.parameters import PlatformParameters
 
-from .errors import SweepError
 from .paper import true_pose_errors
-from .results import SimulationResult
-from .sweep.spec import Sweep
 
 DRIVERS = (0.0, 500.0, 900.0, 1500.0)
 """Driver weights [N] (plant.m_h = W / g)."""

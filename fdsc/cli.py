@@ -1,6 +1,10 @@
 """The ``fdsc`` command line: a thin layer over the Python API (build, run, paper, plot, validate, info, sweep,
 drive, animate).
 
+Each command imports what it needs when it runs (the exporter for ``build``, matplotlib for figures, the
+applications for ``paper``, ``sweep``, ``drive``, ``animate``), so ``fdsc --help`` and ``fdsc run`` load
+neither matplotlib nor the exporter nor an application.
+
 Errors fdsc raises on purpose (:class:`~cosim.errors.FdscError`) and ``OSError`` are printed as one line
 with exit status 1 (``--debug`` shows the traceback); anything else is a bug and keeps its traceback.
 """
@@ -13,24 +17,16 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from .animate import animate
-from .build import build_all
-from .drive import CUEINGS, MANOEUVRES, load_driving, resolve_manoeuvre, run_drive
-from .drive import summary as drive_summary
-from .errors import CommandError, FdscError, SweepError
-from .master import simulate
-from .paper import SWEEP_METRICS, example_axes, run_paper
-from .paths import BUILD_DIR, DEFAULT_SSP, FMU_DIR, require_fmus
-from .results import read_csv, statistics_line
-from .robustness import ROBUSTNESS_METRICS, robustness_sweep
-from .scenario import FMU_STEMS, paper_system
-from .ssp import load_ssp
-from .sweep import DEFAULT_OUTPUT, Sweep, run_sweep
-from .sweep.spec import is_name
-from .system import System
-from .validate import describe, validate_paths
+from cosim.errors import CommandError, FdscError, SweepError
+from cosim.paths import BUILD_DIR
+from cosim.sweep.runner import DEFAULT_OUTPUT
+from cosim.sweep.spec import is_name
+from fdsc_apps.choices import CUEINGS, MANOEUVRES
+
+if TYPE_CHECKING:
+    from cosim.system import System
 
 log = logging.getLogger("fdsc")
 
@@ -64,6 +60,8 @@ def _parse_axis(text: str) -> tuple[str, list[str]]:
 
 # ---------------------------------------------------------------------------------------------- commands
 def cmd_build(args: argparse.Namespace) -> int:
+    from fmu_export.build import build_all
+
     for path in build_all(args.dest, container=args.container, tables=args.table or ()):
         print(path)
     return 0
@@ -71,11 +69,17 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 def load_system(ssp: str | None, parameter_set: str | None, allow_external_files: bool = False) -> System:
     """The system to run: an SSP (given or the built default) or, without one, the built-in paper loop."""
+    from cosim.paths import require_fmus
+    from cosim.ssp import load_ssp
+    from fmu_export.paths import DEFAULT_SSP, FMU_DIR
+
     path = Path(ssp) if ssp else (DEFAULT_SSP if DEFAULT_SSP.exists() else None)
     if path is not None:
         return load_ssp(path, parameter_set=parameter_set, allow_external_files=allow_external_files)
     if parameter_set:
         raise CommandError("--parameter-set needs an SSP; run 'fdsc build' first or name the .ssp file")
+    from fdsc_apps.scenario import FMU_STEMS, paper_system
+
     require_fmus(FMU_DIR, FMU_STEMS)
     return paper_system(FMU_DIR)
 
@@ -101,6 +105,9 @@ def _run_options(args: argparse.Namespace, system: System, output: Path | None) 
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from cosim.master import simulate
+    from cosim.results import statistics_line
+
     system = load_system(args.ssp, args.parameter_set, args.allow_external_files)
     for key, value in args.set or ():
         system.set(key, value)
@@ -119,13 +126,16 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
+    from fdsc_apps.paper import run_paper
+
     summary = run_paper(Path(args.output_dir), stop_time=args.stop_time, step=args.step, quiet=args.quiet)
     print(summary)
     return 0
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from .plots import plot_columns, plot_errors, plot_pose  # matplotlib: only for figures
+    from cosim.results import read_csv
+    from fdsc_apps.plots import plot_columns, plot_errors, plot_pose  # matplotlib
 
     paths = [args.results, *(args.compare or ())]
     results = [read_csv(p) for p in paths]
@@ -142,6 +152,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    from cosim.validate import validate_paths
+
     # by default everything 'fdsc build' writes: every flavour's FMUs and every SSP
     paths = [Path(p) for p in args.paths] or sorted(BUILD_DIR.glob("fmus*/*.fmu")) + sorted(
         BUILD_DIR.glob("*.ssp")
@@ -158,12 +170,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
+    from cosim.validate import describe
+
     print(describe(Path(args.path)))
     return 0
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``fdsc sweep``: build the sweep, run it, print a summary, plot."""
+    from cosim.sweep import Sweep
+    from fdsc_apps.paper import SWEEP_METRICS, example_axes, run_paper_sweep
+    from fdsc_apps.robustness import ROBUSTNESS_METRICS, robustness_sweep
+
     parts: list[Sweep] = []
     metrics: Any = SWEEP_METRICS
     if args.example and args.robustness:
@@ -200,7 +218,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             logger.setLevel(logging.CRITICAL)
     started = time.perf_counter()
     try:
-        rows = run_sweep(
+        rows = run_paper_sweep(
             sweep,
             ssp=args.ssp,
             fmu_dir=args.fmu_dir,
@@ -422,6 +440,9 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
 
 def cmd_drive(args: argparse.Namespace) -> int:
     """``fdsc drive``: one manoeuvre through the driving simulator; results, metrics and figures."""
+    from fdsc_apps.drive import load_driving, resolve_manoeuvre, run_drive
+    from fdsc_apps.drive import summary as drive_summary
+
     manoeuvre = resolve_manoeuvre(args.manoeuvre)
     system = load_driving(args.ssp, args.fmu_dir)
     output_dir = Path(args.output_dir)
@@ -487,6 +508,8 @@ def _add_drive(sub: Any) -> None:
 
 def cmd_animate(args: argparse.Namespace) -> int:
     """``fdsc animate``: the platform moving, from a results CSV with the plant's outputs."""
+    from fdsc_apps.animate import animate
+
     out = animate(
         args.results,
         args.output,

@@ -7,39 +7,14 @@ system the master runs without an SSP (:func:`paper_system`, the container FMU) 
 
 from __future__ import annotations
 
-import xml.etree.ElementTree as ElementTree
-from pathlib import Path, PurePosixPath
+from pathlib import Path
 from typing import Any
 
-from .errors import SystemDefinitionError
-from .paths import FMU_DIR, SSD_NAME, ssp_source_dir
-from .system import System
-
-_SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
-
-
-def read_loop(ssd: Path) -> tuple[tuple[tuple[str, str], ...], tuple[tuple[str, str], ...]]:
-    """(components as (instance, FMU file stem), connections as (source, target)) of a flat SSD, in
-    document order; the SSD must not transform values (no ``ssc:LinearTransformation``)."""
-    system = ElementTree.parse(ssd).getroot().find(f"{_SSD}System")
-    if system is None:
-        raise SystemDefinitionError(f"{ssd}: no ssd:System element")
-    components = tuple(
-        (str(c.get("name")), PurePosixPath(str(c.get("source"))).stem)
-        for c in system.iterfind(f"{_SSD}Elements/{_SSD}Component")
-    )
-    connections = []
-    for c in system.iterfind(f"{_SSD}Connections/{_SSD}Connection"):
-        if len(c):
-            raise SystemDefinitionError(f"{ssd}: the loop's connections carry no transformation")
-        connections.append(
-            (
-                f"{c.get('startElement')}.{c.get('startConnector')}",
-                f"{c.get('endElement')}.{c.get('endConnector')}",
-            )
-        )
-    return components, tuple(connections)
-
+from cosim.paths import SSD_NAME
+from cosim.ssp import read_loop
+from cosim.sweep import FolderSystem
+from cosim.system import System
+from fmu_export.paths import FMU_DIR, ssp_source_dir
 
 COMPONENTS, CONNECTIONS = read_loop(ssp_source_dir() / SSD_NAME)
 """(instance, FMU file stem) of the loop in the SSD's order (reference, plant, controller: the plant before
@@ -48,6 +23,9 @@ the controller, see ssp/README.md), and every connection as (source, target) in 
 
 FMU_STEMS = tuple(stem for _, stem in COMPONENTS)
 """The FMUs the loop needs."""
+
+PAPER_FOLDER = FolderSystem("paper", f"{__name__}:paper_system", FMU_STEMS, str(FMU_DIR))
+"""A sweep of the paper loop built from a folder of FMUs (default ``build/fmus``): :func:`paper_system`."""
 
 ERROR_COLUMNS = ("controller.e_l1", "controller.e_l2", "controller.e_l3", "controller.e_gamma")
 
