@@ -22,8 +22,12 @@ from fmu_export.binary_patch import (
     repair_fmu,
     repair_library,
 )
+from fmu_export.recipes import FMU_NAMES
 
-FMUS = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
+FMUS = FMU_NAMES
+"""Every FMU the build makes: each carries the repaired binary."""
+LOOP = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
+"""The paper loop's FMUs, loaded together in the memcheck host."""
 LIBRARY = Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
 
 # a host that loads, steps and frees each FMU given on the command line, then exits normally
@@ -111,7 +115,7 @@ def test_a_host_process_exits_without_touching_freed_memory(fmu_dir, tmp_path) -
     """memcheck on a plain fmpy host: the repaired FMUs make no invalid access; the original binary does."""
     control = unrepaired_copy(fmu_dir / "MotionReference.fmu", tmp_path / "MotionReference.fmu")
     runs = {
-        "repaired": [str(fmu_dir / f"{f}.fmu") for f in FMUS],
+        "repaired": [str(fmu_dir / f"{f}.fmu") for f in LOOP],
         "original": [str(control)],
     }
     env = {**os.environ, "PYTHONMALLOC": "malloc"}
@@ -128,7 +132,7 @@ def test_a_host_process_exits_without_touching_freed_memory(fmu_dir, tmp_path) -
     for name, proc in procs.items():
         output, _ = proc.communicate(timeout=300)
         assert proc.returncode == 0, (name, output)
-    markers = tuple(f"{f}.so" for f in FMUS) + ("finalizePythonInterpreter",)
+    markers = tuple(f"{f}.so" for f in LOOP) + ("finalizePythonInterpreter",)
     assert invalid_accesses((tmp_path / "repaired.log").read_text(), markers) == []
     found = invalid_accesses((tmp_path / "original.log").read_text(), markers)
     assert found and "finalizePythonInterpreter" in found[0] and "free'd" in found[0]

@@ -78,7 +78,8 @@ def test_model_description_matches_the_python_flavour(native_dir, fmu_dir, fmu) 
         ]
 
     assert variables(native) == variables(python)
-    assert len(variables(native)) == len(RECIPES[FMUS.index(fmu)].load_table().variables)
+    recipe = next(r for r in RECIPES if r.name == fmu)
+    assert len(variables(native)) == len(recipe.load_table().variables)
     cs_native, cs_python = native.find("CoSimulation").attrib, python.find("CoSimulation").attrib
     assert cs_python.pop("needsExecutionTool") == "true" and "needsExecutionTool" not in cs_native
     assert cs_native == cs_python

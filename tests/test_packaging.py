@@ -17,10 +17,10 @@ from pathlib import Path
 
 import pytest
 
-from fmu_export.recipes import RECIPES
+from fmu_export.recipes import FMU_PACKAGES, RECIPES
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("plant_fmu", "controller_fmu", "fmu_support", "vehicle_fmu", "cueing_fmu", "cosim")
+PACKAGES = (*FMU_PACKAGES, "fmu_support", "cosim", "fmu_export", "fdsc_apps", "fdsc")
 OPTIONAL = {"dask": "sweep", "yaml": None, "pyarrow": None}
 """Imports allowed outside the runtime dependencies: in an extra, or in nothing (the message says so)."""
 

@@ -14,8 +14,9 @@ from fmi_helpers import Slave
 from cosim.master import simulate
 from cosim.results import read_csv
 from fdsc_apps.scenario import paper_system
+from fmu_export.recipes import FMU_NAMES
 
-FMUS = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
+FMUS = FMU_NAMES
 
 
 @pytest.mark.parametrize("fmu", FMUS)
