@@ -38,7 +38,6 @@ DRIVERS = (0.0, 900.0, 1500.0)  # driver's weight [N]
 CENTRES = ((0.0, 0.0), (0.05, 0.05), (0.05, -0.05), (-0.05, 0.05), (-0.05, -0.05))  # (x_h, y_h) [m]
 SCALES = (0.8, 1.2)  # plant masses and inertias / the controller's nominal values
 DISTURBANCES = (-200.0, 0.0, 200.0)  # F_dist [N]
-ROBOT_INERTIA = ("m_p", "m_2", "m_dc", "I_px", "I_py", "I_pz", "I_gamma0")
 RECORD = (
     "reference.*_ref",
     "plant.pz",
@@ -54,19 +53,11 @@ RECORD = (
 
 
 def case_overrides(driver: float, centre: tuple[float, float], scale: float, f_dist: float) -> dict[str, Any]:
-    """Plant parameters (and the F_dist input) of one robustness case, as {'instance.variable': value}."""
-    from plant_fmu.parameters import PlatformParameters
+    """Plant parameters (and the F_dist input) of one robustness case, as {'instance.variable': value}: the
+    robustness sweep's (fdsc_apps.robustness.case_parameters)."""
+    from fdsc_apps.robustness import case_parameters
 
-    p = PlatformParameters()
-    values: dict[str, Any] = {
-        "plant.m_h": driver / p.g,
-        "plant.x_h": centre[0],
-        "plant.y_h": centre[1],
-        "plant.F_dist": f_dist,
-    }
-    for name in ROBOT_INERTIA:
-        values[f"plant.{name}"] = getattr(p, name) * scale
-    return values
+    return case_parameters(driver, centre, scale, f_dist)
 
 
 def case_name(driver: float, centre: tuple[float, float], scale: float, f_dist: float) -> str:

@@ -34,6 +34,8 @@ EXAMPLE_OUTPUT = Path("results") / "sweep_driver_weight.csv"
 EXAMPLE_PLOT = Path("results") / "sweep_driver_weight.png"
 ROBUSTNESS_OUTPUT = Path("results") / "sweep_robustness.csv"
 ROBUSTNESS_PLOT = Path("results") / "sweep_robustness.png"
+ANIMATION_OPTIONS = ("fps", "start", "stop", "every", "instance", "dpi")
+"""The options of ``fdsc animate`` that go to :func:`fdsc_apps.animate.animate` as they are."""
 
 
 def _parse_assignment(text: str) -> tuple[str, str]:
@@ -510,16 +512,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     """``fdsc animate``: the platform moving, from a results CSV with the plant's outputs."""
     from fdsc_apps.animate import animate
 
-    out = animate(
-        args.results,
-        args.output,
-        fps=args.fps,
-        start=args.start,
-        stop=args.stop,
-        every=args.every,
-        instance=args.instance,
-        dpi=args.dpi,
-    )
+    out = animate(args.results, args.output, **{name: getattr(args, name) for name in ANIMATION_OPTIONS})
     print(
         f"wrote {out.path}: {out.frames} frames at {out.fps:g} fps, t = {out.start:g} .. {out.stop:g} s "
         f"(every {out.every} rows)"

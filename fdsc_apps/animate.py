@@ -31,14 +31,18 @@ FORMATS = (".gif", ".mp4")
 DEG = 180.0 / math.pi
 
 
+_PLATFORM = PlatformParameters()
+"""The plant's defaults: the drawing's geometry unless the results record others."""
+
+
 @dataclass(frozen=True)
 class Geometry:
     """Platform geometry of the drawing [m]: inradius, home length, stroke, head above the panel centre."""
 
-    a: float = 0.5
-    l0: float = 0.5
-    l_min: float = 0.25
-    l_max: float = 0.75
+    a: float = float(_PLATFORM.a)
+    l0: float = float(_PLATFORM.l0)
+    l_min: float = float(_PLATFORM.l_min)
+    l_max: float = float(_PLATFORM.l_max)
     head_height: float = 0.8
 
 
@@ -57,11 +61,7 @@ class Animation:
 def geometry_of(result: SimulationResult, instance: str = "plant") -> Geometry:
     """The plant's defaults, overridden by the parameters of ``instance`` (and the cueing's head height)
     that the results' sidecar records."""
-    defaults = PlatformParameters()
-    values: dict[str, float] = {
-        f.name: float(getattr(defaults, f.name)) for f in fields(Geometry) if f.name != "head_height"
-    }
-    values["head_height"] = Geometry.head_height
+    values: dict[str, float] = {f.name: getattr(Geometry, f.name) for f in fields(Geometry)}
     components = result.metadata.get("components") or {}
     recorded = (components.get(instance) or {}).get("parameters") or {}
     for name in ("a", "l0", "l_min", "l_max"):

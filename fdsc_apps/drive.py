@@ -316,10 +316,7 @@ def plot_drive(
     title: str,
 ) -> dict[str, Path]:
     """cues.png (vehicle and simulator, raw and perceived), pose.png, legs.png; returns their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plots import plt, save_figure  # matplotlib: only when figures are drawn
 
     output_dir.mkdir(parents=True, exist_ok=True)
     window = (max(figures["manoeuvre_start_s"] - 0.5, 0.0), float(table["time"][-1]))  # as the metrics
@@ -349,7 +346,7 @@ def plot_drive(
     axes[0].legend(loc="upper left", fontsize=7, ncol=5)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"Cues at the driver's head: {title}")
-    out = {"cues_plot": _save(fig, output_dir / "cues.png")}
+    out = {"cues_plot": save_figure(fig, output_dir / "cues.png", dpi=100)}
 
     time = table["time"]
     fig, axes = plt.subplots(4, 1, figsize=(8, 8), sharex=True)
@@ -371,7 +368,7 @@ def plot_drive(
         ax.legend(loc="upper right", fontsize=7)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(f"Platform pose: {title}")
-    out["pose_plot"] = _save(fig, output_dir / "pose.png")
+    out["pose_plot"] = save_figure(fig, output_dir / "pose.png", dpi=100)
 
     stroke = figures["stroke"]
     l_min, l_max = stroke["l_min_m"], stroke["l_max_m"]
@@ -391,7 +388,7 @@ def plot_drive(
         f"{100.0 * figures['stroke_reserve']:.1f} %, {figures['end_stop_hits']} end-stop hits",
         fontsize=9,
     )
-    out["legs_plot"] = _save(fig, output_dir / "legs.png")
+    out["legs_plot"] = save_figure(fig, output_dir / "legs.png", dpi=100)
     return out
 
 
@@ -401,15 +398,6 @@ def _at_least(ax: Any, span: float) -> None:
     if hi - lo < span:
         middle = 0.5 * (lo + hi) if abs(0.5 * (lo + hi)) > span else 0.0
         ax.set_ylim(middle - 0.5 * span, middle + 0.5 * span)
-
-
-def _save(fig: Any, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
 
 
 __all__ = [

@@ -167,7 +167,7 @@ def compare_flavours(python: dict[str, SimulationResult], native: dict[str, Simu
 
 def plot_true_pose_errors(results: dict[str, SimulationResult], path: Path | str) -> Path:
     """|e| from the plant's true pose, log scale, one panel per channel: the three laws on one figure."""
-    from .plots import plt
+    from .plots import plt, save_figure
 
     fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
     units = {"l1": "m", "l2": "m", "l3": "m", "gamma": "rad"}
@@ -182,12 +182,7 @@ def plot_true_pose_errors(results: dict[str, SimulationResult], path: Path | str
     axes[0].legend(loc="upper right", fontsize=8, ncol=3)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("Tracking errors from the plant's true pose (log scale)")
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def run_paper(
@@ -342,10 +337,17 @@ def _numeric_parameter(rows: Sequence[Mapping[str, Any]]) -> str | None:
     return None
 
 
+def sweep_window(rows: Sequence[Mapping[str, Any]]) -> tuple[float | None, float | None]:
+    """(window start, stop time) [s] of a sweep's statistics, from the first rows that name them."""
+    window = next((r.get("window_start_s") for r in rows if r.get("window_start_s") is not None), None)
+    stop = next((r.get("stop_time_s") for r in rows if r.get("stop_time_s") is not None), None)
+    return window, stop
+
+
 def plot_sweep(rows: Sequence[Mapping[str, Any]], path: Path | str, x: str | None = None) -> Path:
     """Max |e_l| (max over the three legs) against driver weight (or ``x``), one line per combination of the
     other parameters (DSC / Fuzzy-DSC for controller.use_fuzzy); log scale."""
-    from .plots import plt  # matplotlib: only when figures are drawn
+    from .plots import note, plt, save_figure  # matplotlib: only when figures are drawn
 
     x = x or _numeric_parameter(rows)
     if x is None:
@@ -353,8 +355,7 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], path: Path | str, x: str | Non
     series = _series(rows, x)
     if not series:
         raise SweepError("no successful run to plot")
-    window = next((r.get("window_start_s") for r in rows if r.get("window_start_s") is not None), None)
-    stop = next((r.get("stop_time_s") for r in rows if r.get("stop_time_s") is not None), None)
+    window, stop = sweep_window(rows)
     fig, ax = plt.subplots(figsize=(7, 4.2))
     styles = {"DSC": ("tab:red", "o"), "Fuzzy-DSC": ("tab:blue", "s")}
     for label, points in series.items():
@@ -370,27 +371,14 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], path: Path | str, x: str | Non
     ax.set_yscale("log")
     if x == "driver_weight_N":
         ax.axvline(900.0, color="0.5", ls=":", lw=1.0)
-        ax.annotate(
-            "paper's driver, 900 N",
-            (900.0, 0.02),
-            xycoords=("data", "axes fraction"),
-            xytext=(4, 0),
-            textcoords="offset points",
-            fontsize=8,
-            color="0.4",
-        )
+        note(ax, "paper's driver, 900 N", (900.0, 0.02), ("data", "axes fraction"), (4, 0), "0.4")
     ax.set_xlabel("driver weight [N]" if x == "driver_weight_N" else x)
     ax.set_ylabel("max |e_l| over the three legs [mm]")
     if window is not None and stop is not None:
         ax.set_title(f"Joint tracking error against driver weight (t in [{window:g}, {stop:g}] s)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def weight_table(rows: Sequence[Mapping[str, Any]]) -> str:

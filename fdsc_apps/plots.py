@@ -47,7 +47,7 @@ def plot_pose(results: list[SimulationResult], path: Path | str) -> Path:
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s]")
     fig.suptitle("Pose tracking")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_errors(results: list[SimulationResult], path: Path | str) -> Path:
@@ -79,13 +79,31 @@ def _panels(
     axes[-1, 0].set_xlabel("time [s]")
     if title:
         fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _save(fig: plt.Figure, path: Path | str) -> Path:
+def save_figure(
+    fig: plt.Figure, path: Path | str, dpi: int = 110, rect: tuple[float, float, float, float] | None = None
+) -> Path:
+    """Lay ``fig`` out (within ``rect``, figure fractions), write it to ``path`` (its folder made) at ``dpi``
+    and close it; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.tight_layout(rect=rect)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
+
+
+def note(
+    ax: plt.Axes,
+    text: str,
+    xy: tuple[float, float],
+    xycoords: tuple[str, str],
+    xytext: tuple[float, float],
+    color: str,
+) -> None:
+    """A small label at ``xy`` (in ``xycoords``), shifted by ``xytext`` points: what a reference line marks."""
+    ax.annotate(
+        text, xy, xycoords=xycoords, xytext=xytext, textcoords="offset points", fontsize=8, color=color
+    )

@@ -23,7 +23,7 @@ from cosim.results import SimulationResult
 from cosim.sweep.spec import Sweep
 from plant_fmu.parameters import PlatformParameters
 
-from .paper import true_pose_errors
+from .paper import sweep_window, true_pose_errors
 
 DRIVERS = (0.0, 500.0, 900.0, 1500.0)
 """Driver weights [N] (plant.m_h = W / g)."""
@@ -222,7 +222,7 @@ def robustness_table(rows: Sequence[Mapping[str, Any]]) -> str | None:
 def plot_robustness(rows: Sequence[Mapping[str, Any]], path: Path | str) -> Path:
     """Max |e_l| of every case against each factor (2 x 2 panels, log scale): one dot per case, a line
     through the worst case per factor value, per law; the 1 mm target dashed."""
-    from .plots import plt  # matplotlib: only when figures are drawn
+    from .plots import note, plt, save_figure  # matplotlib: only when figures are drawn
 
     ok = _ok(rows)
     if not ok:
@@ -251,28 +251,14 @@ def plot_robustness(rows: Sequence[Mapping[str, Any]], path: Path | str) -> Path
         ax.grid(True, which="both", alpha=0.3)
     for ax in axes[:, 0]:
         ax.set_ylabel("max |e_l| over the legs [mm]")
-    axes[0, 0].annotate(
-        "target 1 mm",
-        (0.02, 1.0),
-        xycoords=("axes fraction", "data"),
-        xytext=(0, 3),
-        textcoords="offset points",
-        fontsize=8,
-        color="0.35",
-    )
+    note(axes[0, 0], "target 1 mm", (0.02, 1.0), ("axes fraction", "data"), (0, 3), "0.35")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(laws), fontsize=9)
-    window = next((r.get("window_start_s") for r in ok if r.get("window_start_s") is not None), None)
-    stop = next((r.get("stop_time_s") for r in ok if r.get("stop_time_s") is not None), None)
+    window, stop = sweep_window(ok)
     span = f", t in [{window:g}, {stop:g}] s" if window is not None and stop is not None else ""
     fig.suptitle(
         f"Robustness: {len(ok)} runs, errors from the plant's true pose{span} "
         "(dots: every case; lines: the worst case at each value)",
         fontsize=10,
     )
-    fig.tight_layout(rect=(0.0, 0.04, 1.0, 1.0))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, rect=(0.0, 0.04, 1.0, 1.0))

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import fmpy
 
+from cosim.native_loop.library import CFLAGS, FMI2_HEADERS, LDFLAGS
 from fmu_support.recipe import ROOT, FmuRecipe
 from fmu_support.variables import FmuTable
 
@@ -37,7 +38,6 @@ from .native_md import build_description, model_description, time_value_referenc
 from .paths import NATIVE_FMU_DIR
 from .recipes import RECIPES
 
-FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 FMI3_HEADERS = ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
 FMI3_WORDS = {
     "FDSC_API": "fmi3",
@@ -50,17 +50,6 @@ FMI3_WORDS = {
     "FDSC_INSTANTIATE_NAME": "fmi3InstantiateCoSimulation",
 }
 """The FMI 3.0 words of the shared layer's messages (fdsc_instance.c defaults to FMI 2.0's)."""
-CFLAGS = (
-    "-std=c99",
-    "-O2",
-    "-ffp-contract=off",
-    "-fvisibility=hidden",
-    "-fPIC",
-    "-Wall",
-    "-Wextra",
-    "-pedantic",
-)
-LDFLAGS = ("-shared", "-Wl,-z,defs", "-lm")
 GUID_NAMESPACE = uuid.UUID("5b0f3c2e-4d1a-5e8b-9c57-fd5c0a7e1f11")
 """Namespace of the uuid5 GUIDs: a GUID is a function of the variable table and the C sources."""
 

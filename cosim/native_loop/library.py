@@ -42,7 +42,8 @@ CFLAGS = (
     "-Wextra",
     "-pedantic",
 )
-"""The loop's compile flags: those of the native FMUs (fmu_export.native_build.CFLAGS, a test checks it)."""
+"""The compile flags of fdsc's C libraries: the loop's, and the native FMUs' (fmu_export.native_build uses
+these): C99, no FMA contraction, hidden symbols."""
 LDFLAGS = ("-shared", "-Wl,-z,defs", "-lm")
 TABLES_HEADER = "fdsc_format_tables.h"
 LIBRARY_FOLDER = "native-loop"
