@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 from _common import emit, finish, line, parse_args
 
+from fdsc_apps.robustness import ROBUSTNESS_METRICS
+
 WINDOW = (2.0, 10.0)
 STOP_TIME = 10.0
 STEP = 1e-3
@@ -38,18 +40,8 @@ DRIVERS = (0.0, 900.0, 1500.0)  # driver's weight [N]
 CENTRES = ((0.0, 0.0), (0.05, 0.05), (0.05, -0.05), (-0.05, 0.05), (-0.05, -0.05))  # (x_h, y_h) [m]
 SCALES = (0.8, 1.2)  # plant masses and inertias / the controller's nominal values
 DISTURBANCES = (-200.0, 0.0, 200.0)  # F_dist [N]
-RECORD = (
-    "reference.*_ref",
-    "plant.pz",
-    "plant.alpha",
-    "plant.beta",
-    "plant.gamma",
-    "controller.F1",
-    "controller.F2",
-    "controller.F3",
-    "controller.tau_gamma",
-    "controller.d_hat*",
-)
+RECORD = (*ROBUSTNESS_METRICS.record, "controller.d_hat*")
+"""What the robustness sweep records, and the observer's disturbance estimates."""
 
 
 def case_overrides(driver: float, centre: tuple[float, float], scale: float, f_dist: float) -> dict[str, Any]:
