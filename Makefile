@@ -6,7 +6,7 @@ STAMP := $(VENV)/.fdsc-installed
 
 .PHONY: run test test-fast bench clean lint
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test,sweep]'
