@@ -1,10 +1,12 @@
-"""Parameter sweeps: many runs of one system (the SSP or the paper loop), serial or on Dask distributed.
+"""Parameter sweeps: many runs of one system (an SSP, or an application's loop built from a folder of FMUs,
+:class:`FolderSystem`), serial or on Dask distributed.
 
 :mod:`~cosim.sweep.spec` (what to run, run ids, the metrics plug-in interface), :mod:`~cosim.sweep.journal`
 (the results file), :mod:`~cosim.sweep.worker` (one run in a worker process, the instance pool),
 :mod:`~cosim.sweep.runner` (resume, serial or Dask execution). What is measured per run comes from a metrics
-plug-in; the paper loop's (errors, forces, driver weight, its table and figure) is
-:data:`fdsc_apps.paper.SWEEP_METRICS`. The command ``fdsc sweep`` is in :mod:`fdsc.cli`.
+plug-in the caller passes; the paper loop's (errors, forces, driver weight, its table and figure) is
+:data:`fdsc_apps.paper.SWEEP_METRICS`, and :func:`fdsc_apps.paper.run_paper_sweep` is the runner with the
+paper's metrics and loop. The command ``fdsc sweep`` is in :mod:`fdsc.cli`.
 """
 
 from ..errors import SweepError
