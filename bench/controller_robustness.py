@@ -1,7 +1,7 @@
 """Observer DSC (control_law = 1) against the paper's Fuzzy-DSC: accuracy, robustness, noise, smoothness.
 
 Every figure comes from co-simulations of the three FMUs (built from this checkout into a temporary folder
-with cosim.build.build_fmus, run by cosim.master, 10 s, 1 ms, Gauss-Seidel) and is computed from the
+with fmu_export.build.build_fmus, run by cosim.master, 10 s, 1 ms, Gauss-Seidel) and is computed from the
 plant's TRUE pose: leg errors are IK(plant.pz, plant.alpha, plant.beta) - IK(reference pose), the yaw error
 plant.gamma - gamma_ref (noise-free runs only: with sensor noise plant.gamma is the measured angle), over
 t in [2, 10] s. Targets (issue 13):
@@ -30,6 +30,8 @@ from typing import Any
 import numpy as np
 from _common import emit, finish, line, parse_args
 
+from fdsc_apps.robustness import ROBUSTNESS_METRICS
+
 WINDOW = (2.0, 10.0)
 STOP_TIME = 10.0
 STEP = 1e-3
@@ -38,35 +40,16 @@ DRIVERS = (0.0, 900.0, 1500.0)  # driver's weight [N]
 CENTRES = ((0.0, 0.0), (0.05, 0.05), (0.05, -0.05), (-0.05, 0.05), (-0.05, -0.05))  # (x_h, y_h) [m]
 SCALES = (0.8, 1.2)  # plant masses and inertias / the controller's nominal values
 DISTURBANCES = (-200.0, 0.0, 200.0)  # F_dist [N]
-ROBOT_INERTIA = ("m_p", "m_2", "m_dc", "I_px", "I_py", "I_pz", "I_gamma0")
-RECORD = (
-    "reference.*_ref",
-    "plant.pz",
-    "plant.alpha",
-    "plant.beta",
-    "plant.gamma",
-    "controller.F1",
-    "controller.F2",
-    "controller.F3",
-    "controller.tau_gamma",
-    "controller.d_hat*",
-)
+RECORD = (*ROBUSTNESS_METRICS.record, "controller.d_hat*")
+"""What the robustness sweep records, and the observer's disturbance estimates."""
 
 
 def case_overrides(driver: float, centre: tuple[float, float], scale: float, f_dist: float) -> dict[str, Any]:
-    """Plant parameters (and the F_dist input) of one robustness case, as {'instance.variable': value}."""
-    from plant_fmu.parameters import PlatformParameters
+    """Plant parameters (and the F_dist input) of one robustness case, as {'instance.variable': value}: the
+    robustness sweep's (fdsc_apps.robustness.case_parameters)."""
+    from fdsc_apps.robustness import case_parameters
 
-    p = PlatformParameters()
-    values: dict[str, Any] = {
-        "plant.m_h": driver / p.g,
-        "plant.x_h": centre[0],
-        "plant.y_h": centre[1],
-        "plant.F_dist": f_dist,
-    }
-    for name in ROBOT_INERTIA:
-        values[f"plant.{name}"] = getattr(p, name) * scale
-    return values
+    return case_parameters(driver, centre, scale, f_dist)
 
 
 def case_name(driver: float, centre: tuple[float, float], scale: float, f_dist: float) -> str:
@@ -124,7 +107,7 @@ class Runner:
 
     def __init__(self, fmu_dir: Path) -> None:
         from cosim.master import CoSimulation, RunOptions
-        from cosim.scenario import paper_system
+        from fdsc_apps.scenario import paper_system
 
         system = paper_system(fmu_dir, use_fuzzy=True)
         options = RunOptions(stop_time=STOP_TIME, step=STEP, record=RECORD, progress=False)
@@ -143,7 +126,7 @@ class Runner:
 def main(argv: Sequence[str] | None = None) -> list[str]:
     args = parse_args(argv, __doc__.splitlines()[0])
     from controller_fmu.observer_dsc import improved_parameters
-    from cosim.build import build_fmus
+    from fmu_export.build import build_fmus
 
     observer = {f"controller.{k}": v for k, v in improved_parameters().items()}
     fuzzy = {"controller.use_fuzzy": True, "controller.control_law": 0}

@@ -136,14 +136,14 @@ def check_unchanged() -> list[str]:
 # ---------------------------------------------------------------------------------------------- the sets
 def python_fmus() -> Path:
     """The pythonfmu FMUs (``fdsc build``'s fmus/ without the embedded tables)."""
-    from cosim.build import build_fmus
+    from fmu_export.build import build_fmus
 
     return cached_set("python", build_fmus)
 
 
 def native_fmus(extra_flags: tuple[str, ...] = (), fmi_version: str = "2.0") -> Path:
     """The native FMUs of an FMI version, compiled with ``extra_flags`` (no embedded tables)."""
-    from cosim.native_build import build_native_fmus
+    from fmu_export.native_build import build_native_fmus
 
     kind = "native" if fmi_version == "2.0" else "fmi3"
     if extra_flags == SANITIZE:
@@ -157,6 +157,6 @@ def native_fmus(extra_flags: tuple[str, ...] = (), fmi_version: str = "2.0") -> 
 
 def build_tree() -> Path:
     """What ``fdsc build`` writes: every flavour's FMUs (tables embedded), the SSPs, the compiled loop."""
-    from cosim.build import build_all
+    from fmu_export.build import build_all
 
     return cached_set("tree", build_all)

@@ -20,7 +20,7 @@ import numpy as np
 from fmpy import read_model_description, simulate_fmu
 from native_fmu_helpers import OK, FmiSlave
 
-from cosim.scenario import CONNECTIONS
+from fdsc_apps.scenario import CONNECTIONS
 
 INSTANCES = {"reference": "MotionReference", "controller": "FuzzyDSCController", "plant": "Platform4DOF"}
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}

@@ -63,8 +63,8 @@ def run_each_ssp(
     ssps: dict[str, Path], folder: Path, stop: str, parameter_set: str | None = None
 ) -> dict[str, Any]:
     """``fdsc run`` of each SSP for ``stop`` seconds (with ``parameter_set``): its CSV results, by flavour."""
-    from cosim.cli import main as fdsc
     from cosim.results import read_csv
+    from fdsc.cli import main as fdsc
 
     results = {}
     for flavour, ssp in ssps.items():

@@ -45,7 +45,10 @@ def compile_shared(
         partial = target.with_name(f"{target.name}.{os.getpid()}.{threading.get_ident()}.partial")
         try:
             subprocess.run(
-                [*command, str(partial), *map(str, sources), "-lm"], check=True, capture_output=True, text=True
+                [*command, str(partial), *map(str, sources), "-lm"],
+                check=True,
+                capture_output=True,
+                text=True,
             )
             os.replace(partial, target)
         finally:

@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 from native_fmu_helpers import PITCH_FAILURE, run_each_ssp
 
-from cosim.cli import main as fdsc
 from cosim.fmu_info import read_fmu_info
 from cosim.instance import Fmi2Instance, Fmi3Instance, open_instance
 from cosim.master import MasterError, simulate
 from cosim.results import read_csv
-from cosim.scenario import COMPONENTS, paper_system
-from cosim.ssp import build_ssp, load_ssp
+from cosim.ssp import load_ssp
 from cosim.validate import describe, validate_paths
+from fdsc.cli import main as fdsc
+from fdsc_apps.scenario import COMPONENTS, paper_system
+from fmu_export.build import build_ssp
 
 STEMS = dict(COMPONENTS)
 
