@@ -6,10 +6,11 @@ STAMP := $(VENV)/.fdsc-installed
 
 .PHONY: run test test-fast bench clean lint
 
+# setuptools' note on editable installs (a meta path finder maps ssp/ to fmu_export.ssp_sources) is silenced
 $(STAMP): pyproject.toml setup.py
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,sweep]'
+	PYTHONWARNINGS='ignore:Editable installation' $(BIN)/python -m pip install --quiet -e '.[test,sweep]'
 	touch $(STAMP)
 
 run: $(STAMP)
