@@ -26,6 +26,7 @@ import sys
 import tempfile
 import zipfile
 from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from pythonfmu.builder import FmuBuilder
@@ -39,7 +40,7 @@ from fmu_support.recipe import ROOT, FmuRecipe
 
 from .binary_patch import repair_fmu
 from .container import build_container
-from .native_build import build_native_fmus
+from .native_build import build_jobs, submit_native_fmus
 from .paths import (
     DRIVING_NATIVE_SSP_NAME,
     DRIVING_SSP_NAME,
@@ -283,22 +284,32 @@ def build_all(
     ``tables`` (CSV files) go into the MotionReference FMUs' resources/ beside the SSP sources' tables."""
     dest = Path(dest)
     carried = reference_tables(tables)
-    outputs = build_fmus(dest / "fmus")
+    native_dir, fmi3_dir = dest / NATIVE_FMU_DIR.name, dest / NATIVE_FMI3_FMU_DIR.name
+    # the C compilers run in threads while the Python FMUs are zipped here (pythonfmu is not thread-safe:
+    # it edits sys.path)
+    with ThreadPoolExecutor(max_workers=build_jobs()) as pool:
+        native = submit_native_fmus(pool, native_dir)
+        fmi3 = submit_native_fmus(pool, fmi3_dir, fmi_version="3.0")
+        loop = pool.submit(build_library, dest)  # the compiled stepping loop for native systems: native-loop/
+        outputs = build_fmus(dest / "fmus")
+        native_fmus, fmi3_fmus, library = (
+            [f.result() for f in native],
+            [f.result() for f in fmi3],
+            loop.result(),
+        )
     embed_resources(dest / "fmus", available_recipes(), carried)
     outputs.append(build_ssp(dest / SSP_NAME, dest / "fmus"))
     outputs.append(build_driving_ssp(dest / DRIVING_SSP_NAME, dest / "fmus"))  # the driving simulator
     # the native (C) flavour: fmus-native/, *Native.ssp (its tables embedded before its SSP is zipped)
-    native_dir = dest / NATIVE_FMU_DIR.name
-    outputs.extend(build_native_fmus(native_dir))
+    outputs.extend(native_fmus)
     embed_resources(native_dir, RECIPES, carried)
     outputs.append(build_ssp(dest / NATIVE_SSP_NAME, native_dir))
     outputs.append(build_driving_ssp(dest / DRIVING_NATIVE_SSP_NAME, native_dir))
     # the native flavour as FMI 3.0: fmus-fmi3/ (its tables embedded too)
-    fmi3_dir = dest / NATIVE_FMI3_FMU_DIR.name
-    outputs.extend(build_native_fmus(fmi3_dir, fmi_version="3.0"))
+    outputs.extend(fmi3_fmus)
     embed_resources(fmi3_dir, RECIPES, carried)
     outputs.append(build_ssp(dest / FMI3_SSP_NAME, fmi3_dir))
-    outputs.append(build_library(dest))  # the compiled stepping loop for native systems: native-loop/
+    outputs.append(library)
     if container:
         outputs.append(build_container(dest / "fmus" / "FuzzyDSCPlatformSystem.fmu", dest / "fmus"))
     return outputs

@@ -26,6 +26,7 @@ import tempfile
 import uuid
 import zipfile
 from collections.abc import Sequence
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from pathlib import Path
 
 import fmpy
@@ -313,8 +314,34 @@ def build_native_fmu(
     return target
 
 
+def build_jobs() -> int:
+    """How many compilers run at once: ``$FDSC_BUILD_JOBS``, else one per core."""
+    value = os.environ.get("FDSC_BUILD_JOBS", "")
+    if value.strip():
+        try:
+            jobs = int(value)
+        except ValueError:
+            jobs = 0
+        if jobs < 1:
+            raise ValueError(f"FDSC_BUILD_JOBS must be a whole number >= 1, got {value!r}")
+        return jobs
+    return os.cpu_count() or 1
+
+
+def submit_native_fmus(
+    pool: Executor, dest: Path, extra_flags: Sequence[str] = (), fmi_version: str = "2.0"
+) -> list[Future[Path]]:
+    """Start building every native FMU (FMI 2.0 or 3.0) into ``dest`` on ``pool``: one future per recipe,
+    in recipe order. The variable tables are imported here, before any thread runs."""
+    for recipe in RECIPES:
+        recipe.load_table()
+    return [pool.submit(build_native_fmu, r, dest, extra_flags, True, fmi_version) for r in RECIPES]
+
+
 def build_native_fmus(
     dest: Path = NATIVE_FMU_DIR, extra_flags: Sequence[str] = (), fmi_version: str = "2.0"
 ) -> list[Path]:
-    """Build every native FMU of the project (FMI 2.0 or 3.0) into ``dest``."""
-    return [build_native_fmu(r, dest, extra_flags, fmi_version=fmi_version) for r in RECIPES]
+    """Build every native FMU of the project (FMI 2.0 or 3.0) into ``dest``, :func:`build_jobs` compilers
+    at a time; the paths in recipe order."""
+    with ThreadPoolExecutor(max_workers=build_jobs()) as pool:
+        return [future.result() for future in submit_native_fmus(pool, dest, extra_flags, fmi_version)]

@@ -254,8 +254,11 @@ def test_fdsc_build_writes_the_driving_ssp(fmu_dir, tmp_path, monkeypatch, capsy
         Path(dest).mkdir(parents=True, exist_ok=True)
         return [Path(shutil.copy2(p, dest)) for p in sorted(fmu_dir.glob("*.fmu"))]
 
+    def submit_copies(pool, dest, *_, **__):  # stands in for the native flavour's compilers here
+        return [pool.submit(lambda path=path: path) for path in copy_fmus(dest)]
+
     monkeypatch.setattr(build, "build_fmus", copy_fmus)
-    monkeypatch.setattr(build, "build_native_fmus", copy_fmus)  # stands in for the native flavour here
+    monkeypatch.setattr(build, "submit_native_fmus", submit_copies)
     outputs = build.build_all(tmp_path)
     ssps = [p for p in outputs if p.suffix == ".ssp"]
     assert ssps == [
