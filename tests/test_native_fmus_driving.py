@@ -5,16 +5,13 @@ Interface (modelDescription equal to the Python flavour's, fmpy's validator, exp
 globals, start values), every output bit-identical to the Python FMU at every step of each manoeuvre and each
 cueing algorithm, FMU state save/restore and serialization into another instance (the table of manoeuvre 3
 reloaded), misuse and invalid parameters answered with fmi2Error and the Python flavour's message, refused
-steps (fmi2Discard, state kept), and the sanitizer fuzzing of tests/test_native_fmus_fuzz.py.
+steps (fmi2Discard, state kept); the sanitizer fuzzing of every native FMU is tests/test_native_fmus_fuzz.py.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import subprocess
-import sys
 import zipfile
 
 import pytest
@@ -29,8 +26,6 @@ from native_fmu_helpers import (
     description_root,
     libraries,
 )
-from native_helpers import SANITIZE
-from test_native_fmus_fuzz import HELPER, sanitizer_runtime
 
 from fmu_export.recipes import RECIPES
 from vehicle_fmu import manoeuvres as mv
@@ -428,43 +423,3 @@ def test_the_driving_chain_on_native_fmus_equals_the_python_chain(fmu_dir, nativ
     assert native.columns == python.columns and len(native.columns) > 100
     assert generic.np.array_equal(native.rows, python.rows)
     assert generic.np.ptp(native["cueing.phi_tilt"]) > 1e-3 and generic.np.ptp(native["plant.l2"]) > 1e-4
-
-
-# ---------------------------------------------------------------------------------------------- fuzzing
-@pytest.fixture(scope="module")
-def sanitized_dir(tmp_path_factory):
-    return build_native(tmp_path_factory, SANITIZE, tag="sanitized")
-
-
-FUZZ_CASES = 10_000
-
-
-@pytest.mark.slow
-@pytest.mark.outside_tool
-@pytest.mark.parametrize("fmu", DRIVING)
-def test_sanitized_native_fmus_survive_the_fuzzing(sanitized_dir, fmu) -> None:
-    """tests/test_native_fmus_fuzz.py's run (native_fmu_helpers.fuzz under ASan and UBSan) on these FMUs."""
-    with zipfile.ZipFile(sanitized_dir / f"{fmu}.fmu") as archive:
-        binary = archive.read(f"binaries/linux64/{fmu}.so")
-    assert b"__asan_report" in binary and b"__ubsan_handle" in binary
-    env = {
-        **os.environ,
-        "LD_PRELOAD": sanitizer_runtime(),
-        "ASAN_OPTIONS": "detect_leaks=0:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1",
-        "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1",
-        "PYTHONPATH": os.pathsep.join([str(HELPER.parent), str(HELPER.parent.parent)]),
-    }
-    done = subprocess.run(
-        [sys.executable, str(HELPER), "fuzz", str(sanitized_dir / f"{fmu}.fmu"), str(FUZZ_CASES)],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=3000,
-    )
-    assert done.returncode == 0, done.stderr[-6000:]
-    assert "ERROR: AddressSanitizer" not in done.stderr and "runtime error:" not in done.stderr
-    counts = json.loads(done.stdout.strip().splitlines()[-1])
-    print(f"{fmu}: {counts}")
-    assert counts["cases"] >= FUZZ_CASES and counts["state round trips"] == counts["cases"]
-    assert counts["cases that ran"] > 1000
-    assert counts.get("cases with a refused step", 0) + counts.get("failed initializations", 0) > 1000

@@ -1,5 +1,5 @@
-"""The native FMUs built with AddressSanitizer and UndefinedBehaviorSanitizer under the hypothesis fuzzing
-of tests/test_fuzzing.py, scaled to 10 000 cases per FMU: 0 findings (any sanitizer report aborts the
+"""Every native FMU (each recipe's) built with AddressSanitizer and UndefinedBehaviorSanitizer under the
+hypothesis fuzzing of tests/test_fuzzing.py, scaled to 10 000 cases per FMU: 0 findings (any sanitizer report aborts the
 process; the FMI oracle is native_fmu_helpers.fuzz). The Python process loads libasan first (LD_PRELOAD);
 leak detection is off there (the interpreter's own allocations), leaks are valgrind's job
 (test_native_fmus_hosts.py)."""
@@ -14,8 +14,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from native_fmu_helpers import FMUS, build_native
-from native_helpers import SANITIZE
+
+from fmu_export.recipes import FMU_NAMES
 
 CASES = 10_000
 HELPER = Path(__file__).parent / "native_fmu_helpers.py"
@@ -30,15 +30,15 @@ def sanitizer_runtime() -> str:
     return path
 
 
-@pytest.fixture(scope="module")
-def sanitized_dir(tmp_path_factory):
-    return build_native(tmp_path_factory, SANITIZE, tag="sanitized")
+MIN_CASES = {"VehicleManoeuvre": 1000, "MotionCueing": 1000}
+"""Cases that must run, and cases that must be refused (a step or the initialization), per FMU (default 500)."""
 
 
 @pytest.mark.slow
 @pytest.mark.outside_tool
-@pytest.mark.parametrize("fmu", FMUS)
-def test_sanitized_native_fmus_survive_the_fuzzing(sanitized_dir, fmu) -> None:
+@pytest.mark.parametrize("fmu", FMU_NAMES)
+def test_sanitized_native_fmus_survive_the_fuzzing(sanitized_native_dir, fmu) -> None:
+    sanitized_dir = sanitized_native_dir
     with zipfile.ZipFile(sanitized_dir / f"{fmu}.fmu") as archive:
         binary = archive.read(f"binaries/linux64/{fmu}.so")
     assert b"__asan_report" in binary and b"__ubsan_handle" in binary  # the sanitizers are compiled in
@@ -63,7 +63,6 @@ def test_sanitized_native_fmus_survive_the_fuzzing(sanitized_dir, fmu) -> None:
     counts = json.loads(done.stdout.strip().splitlines()[-1])
     print(f"{fmu}: {counts}")
     assert counts["cases"] >= CASES and counts["state round trips"] == counts["cases"]
-    assert (
-        counts["cases that ran"] > 500
-        and counts["cases with a refused step"] + counts.get("failed initializations", 0) > 500
-    )
+    least = MIN_CASES.get(fmu, 500)
+    assert counts["cases that ran"] > least
+    assert counts.get("cases with a refused step", 0) + counts.get("failed initializations", 0) > least
