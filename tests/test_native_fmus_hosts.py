@@ -1,5 +1,6 @@
 """The native FMUs in hosts: our master on both SSPs, both flavours in one process, OSP libcosim, Ecos, a
-plain C host with an empty environment (and under valgrind), and a rebuild from sources/ by ``fmpy compile``.
+plain C host with an empty environment (and under valgrind), every recipe's FMU alone in a C host under
+valgrind, and a rebuild from sources/ by ``fmpy compile``.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from cosim.master import MasterError, System, simulate
 from cosim.ssp import load_ssp
 from fdsc_apps.scenario import COMPONENTS, CONNECTIONS, paper_system
 from fmu_export.build import build_ssp
+from fmu_export.recipes import FMU_NAMES
 
 HOST_SOURCE = Path(__file__).parent / "c_host" / "native_host.c"
 HEADERS = Path(fmpy.__file__).parent / "c-code"
@@ -364,3 +366,85 @@ def test_fmpy_compile_rebuilds_identical_binaries_from_the_sources(native_dir, e
     finally:
         for lib in rebuilt.values():
             lib.close()
+
+
+# ---------------------------------------------------------------------------------------------- every FMU alone
+@pytest.fixture(scope="module")
+def single_host(tmp_path_factory) -> Path:
+    """tests/c_host/host.c (one FMU, Real inputs from a file, Real outputs as CSV), compiled with cc."""
+    compiler = shutil.which("cc")
+    if compiler is None:
+        pytest.skip("no system C compiler: 'cc' is not on PATH")
+    binary = tmp_path_factory.mktemp("single_host") / "host"
+    source = Path(__file__).parent / "c_host" / "host.c"
+    command = [compiler, "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2", f"-I{HEADERS}", str(source)]
+    subprocess.run([*command, "-o", str(binary), "-ldl"], check=True, capture_output=True, text=True)
+    return binary
+
+
+SINGLE_STEPS = 200
+SINGLE_OUTPUTS = 32
+"""host.c prints at most 64 outputs; the first 32 Real outputs of each FMU (all of most)."""
+
+
+@pytest.mark.outside_tool
+@pytest.mark.parametrize("fmu", FMU_NAMES)
+def test_every_native_fmu_alone_in_the_c_host_under_valgrind(
+    single_host, native_dir, fmu, tmp_path, request
+) -> None:
+    """Each recipe's native FMU alone in the plain C host under valgrind memcheck: 0 errors, no leak, and
+    every printed output (%.17g) equal to the same FMU stepped through ctypes with the same inputs (each
+    input at its start value, the plant's forces at hover)."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("valgrind is not on PATH")
+    lib = Library(native_dir / f"{fmu}.fmu")
+    request.addfinalizer(lib.close)
+    inputs = [v for v in lib.md.modelVariables if v.causality == "input" and v.type == "Real"]
+    outputs = [v for v in lib.md.modelVariables if v.causality == "output" and v.type == "Real"]
+    outputs = outputs[:SINGLE_OUTPUTS]
+    assert outputs, f"{fmu} has no Real output"
+    hover = {"F1": 496.0, "F2": 496.0, "F3": 496.0} if fmu == "Platform4DOF" else {}
+    values = [hover.get(v.name, float(v.start or 0.0)) for v in inputs]
+    plan = tmp_path / "inputs.txt"
+    plan.write_text("".join(",".join(repr(x) for x in values) + "\n" for _ in range(SINGLE_STEPS)))
+    argv = [
+        str(lib.path),
+        (lib.dir / "resources").as_uri(),
+        lib.md.guid,
+        str(SINGLE_STEPS),
+        "0.001",
+        ",".join(str(v.valueReference) for v in inputs) or "-",
+        ",".join(str(v.valueReference) for v in outputs),
+        *([str(plan)] if inputs else []),
+    ]
+    memcheck = [
+        valgrind,
+        "--tool=memcheck",
+        "--error-exitcode=99",
+        "--leak-check=full",
+        "--track-origins=yes",
+    ]
+    memcheck += ["--errors-for-leak-kinds=definite,indirect,possible"]
+    done = subprocess.run(
+        [*memcheck, str(single_host), *argv],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "HOST_QUIET": "1"},
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in done.stderr, done.stderr[-3000:]
+    rows = np.array([[float(x) for x in line.split(",")] for line in done.stdout.splitlines()[1:]])
+    assert rows.shape == (SINGLE_STEPS + 1, 1 + len(outputs))
+    with NativeSlave(lib) as slave:
+        assert slave.statuses == [OK] * len(slave.statuses), slave.errors()
+        vrs = [v.valueReference for v in outputs]
+        expected = [[0.0, *slave.get_vr("Real", vrs)[1]]]
+        for k in range(SINGLE_STEPS):
+            if inputs:
+                assert slave.set_vr("Real", [v.valueReference for v in inputs], values) == OK
+            assert slave.step(1e-3, at=k * 1e-3) == OK  # host.c: t = k * dt
+            expected.append([(k + 1) * 1e-3, *slave.get_vr("Real", vrs)[1]])
+    assert np.array_equal(rows, np.array(expected)), fmu
+    assert np.all(np.isfinite(rows))
