@@ -16,9 +16,11 @@ from fmpy.fmi1 import FMICallException
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from fmu_export.recipes import FMU_NAMES
+
 pytestmark = pytest.mark.slow  # hypothesis on every input and parameter
 
-FMUS = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
+FMUS = FMU_NAMES
 PHASES = ("instantiated", "initialization", "stepping")
 COUNTS: dict[str, Counter] = {name: Counter() for name in FMUS}
 SPECIAL = [1e300, -1e300, math.nan, math.inf, -math.inf, 0.0, -1.0, 1e-300]
