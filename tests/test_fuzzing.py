@@ -1,4 +1,4 @@
-"""Input fuzzing of the three FMUs (hypothesis, seeded): every input and parameter, in every FMI state.
+"""Input fuzzing of every FMU of the recipes (hypothesis, seeded): every input and parameter, in every FMI state.
 
 Outcome per case: the FMU runs (saturation, end stops) or refuses with an error log naming the variable and
 fmi2Discard on doStep; never a crash of the host, a fatal status, a hang or a NaN/inf output.
