@@ -16,6 +16,9 @@ BUILD_DIR = Path("build").absolute()
 """Default build folder: ``build/`` in the working directory (as it is when cosim is imported)."""
 SSD_NAME = "SystemStructure.ssd"
 """The system structure's file name in an SSP (SSP 1.0)."""
+SWEEP_OUTPUT = Path("results") / "sweep.csv"
+"""Default results file of a sweep (relative to the working directory); here so the CLI names it without
+importing the sweep runner."""
 
 
 def require_fmus(

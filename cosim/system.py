@@ -85,3 +85,12 @@ def split_name(name: str) -> tuple[str, str]:
         raise SystemDefinitionError(f"expected 'instance.variable', got {name!r}")
     instance, variable = name.split(".", 1)
     return instance, variable
+
+
+def is_name(name: Any) -> bool:
+    """Whether ``name`` is ``instance.variable`` with no surrounding blanks."""
+    try:
+        instance, variable = split_name(name)
+    except SystemDefinitionError:
+        return False
+    return bool(instance.strip()) and bool(variable.strip()) and name == name.strip()

@@ -20,9 +20,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cosim.errors import CommandError, FdscError, SweepError
-from cosim.paths import BUILD_DIR
-from cosim.sweep.runner import DEFAULT_OUTPUT
-from cosim.sweep.spec import is_name
+from cosim.paths import BUILD_DIR, SWEEP_OUTPUT
+from cosim.system import is_name
 from fdsc_apps.choices import CUEINGS, MANOEUVRES
 
 if TYPE_CHECKING:
@@ -210,7 +209,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     output = (
         Path(args.output)
         if args.output
-        else (example_output if args.example or args.robustness else DEFAULT_OUTPUT)
+        else (example_output if args.example or args.robustness else SWEEP_OUTPUT)
     )
     # a failed run's error text goes into the table: no log lines for it too
     quiet_logs = [logging.getLogger(name) for name in ("cosim.master", "cosim.fmu")]
@@ -427,7 +426,7 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--output",
         "-o",
-        help=f"results CSV, or .parquet with pyarrow (default {DEFAULT_OUTPUT}, {EXAMPLE_OUTPUT} with --example)",
+        help=f"results CSV, or .parquet with pyarrow (default {SWEEP_OUTPUT}, {EXAMPLE_OUTPUT} with --example)",
     )
     p.add_argument(
         "--plot",

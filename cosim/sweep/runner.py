@@ -23,6 +23,7 @@ from typing import Any
 
 from ..errors import OptionsError, SweepError
 from ..master import RunOptions
+from ..paths import SWEEP_OUTPUT
 from ..results import format_cell
 from .journal import append_row, parse_cell, read_journal, table_columns, write_journal, write_parquet
 from .spec import Sweep, SweepMetrics, prepare_runs
@@ -39,7 +40,7 @@ from .worker import (
 
 log = logging.getLogger(__name__)
 
-DEFAULT_OUTPUT = Path("results") / "sweep.csv"
+DEFAULT_OUTPUT = SWEEP_OUTPUT
 
 OnRow = Callable[[str, dict[str, Any], Mapping[str, Any]], None]
 """Called with (run id, parameters, outcome of :func:`~cosim.sweep.worker.execute_run`) per finished run."""

@@ -25,7 +25,7 @@ from typing import Any, Protocol
 from ..errors import SweepError, SystemDefinitionError
 from ..fmu_info import convert_value, read_fmu_info, setting_problem
 from ..results import SimulationResult, format_cell
-from ..system import System, split_name
+from ..system import System, is_name, split_name
 
 log = logging.getLogger(__name__)
 
@@ -218,15 +218,6 @@ def _check_header(path: Path, line_no: int, header: list[str]) -> None:
     repeated = sorted({n for n in header if header.count(n) > 1})
     if repeated:
         raise SweepError(f"{path}, line {line_no}: column {repeated[0]!r} appears twice")
-
-
-def is_name(name: Any) -> bool:
-    """Whether ``name`` is ``instance.variable`` with no surrounding blanks."""
-    try:
-        instance, variable = split_name(name)
-    except SystemDefinitionError:
-        return False
-    return bool(instance.strip()) and bool(variable.strip()) and name == name.strip()
 
 
 def check_name(name: Any, origin: str) -> None:
