@@ -43,6 +43,16 @@ FMU_LOG = logging.getLogger("cosim.fmu")
 
 STATUS_NAMES = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 _LOG_LEVELS = {0: logging.DEBUG, 1: logging.WARNING, 2: logging.WARNING}
+NOT_INSTANTIATED, INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED, FAILED = (
+    "not instantiated",
+    "instantiated",
+    "initialization mode",
+    "step mode",
+    "terminated",
+    "failed",
+)
+"""The FMI 2.0 / 3.0 co-simulation states the master tracks (FMI 2.0: slaveInitialized is step mode; an
+fmi2Error or fmi3Error makes the instance failed: only a reset or fmi2FreeInstance may follow)."""
 _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 _DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
 
@@ -116,7 +126,8 @@ class FmuInstance:
         self.error_logged = False
         self.error_flag = ctypes.c_int(0)  # error_logged for a compiled loop (cosim.native_loop) to read
         self.instantiated = False
-        self.terminated = False  # since the last instantiation or reset
+        self.mode = NOT_INSTANTIATED
+        """Where the instance is in the FMI state machine: the clean-up terminates only from step mode."""
         self.fatal = False
         self.step_time = 0.0
         self.io_time = 0.0
@@ -148,9 +159,18 @@ class FmuInstance:
 
     def enter_initialization(self, start_time: float, stop_time: float | None) -> None:
         """Set up the experiment and enter initialization mode."""
-        raise NotImplementedError
+        self._enter_initialization(start_time, stop_time)
+        self.mode = INITIALIZATION
 
     def exit_initialization(self, t: float) -> None:
+        """Leave initialization mode: step mode (FMI 2.0: slaveInitialized)."""
+        self._exit_initialization(t)
+        self.mode = STEPPING
+
+    def _enter_initialization(self, start_time: float, stop_time: float | None) -> None:
+        raise NotImplementedError
+
+    def _exit_initialization(self, t: float) -> None:
         raise NotImplementedError
 
     def make_port(self, type_name: str, names: list[str], direction: str) -> Port:
@@ -216,6 +236,8 @@ class FmuInstance:
         if status > 1 or self.error_logged:
             if status == 4:
                 self.fatal = True
+            if status >= 3:  # after fmi2Error/fmi3Error only a reset or freeing the instance is allowed
+                self.mode = FAILED
             what = STATUS_NAMES.get(status, str(status)) if status > 1 else "ok, but it logged an error"
             when = "" if t is None else f" at t = {t:.9g} s"
             text = self.log_text()
@@ -241,9 +263,9 @@ class FmuInstance:
         self.error_logged = False
         self.error_flag.value = 0
         self.step_time = self.io_time = 0.0
-        self.terminated = False
         if self.instantiated:
             self._reset(t)
+            self.mode = INSTANTIATED
         else:
             self.instantiate(logging_on, t)
 
@@ -251,6 +273,7 @@ class FmuInstance:
         """Instantiate (checked unless ``check`` is False: test helpers look at the log themselves)."""
         self._instantiate(logging_on)
         self.instantiated = True
+        self.mode = INSTANTIATED
         if check:
             self.check(0, f"{self.prefix}Instantiate", t)
 
@@ -274,22 +297,26 @@ class FmuInstance:
             )
 
     def terminate(self) -> None:
-        """Terminate but keep the instance for a reset (a failure here shows at the next reset); once."""
-        if self.instantiated and not self.terminated:
-            self.terminated = True
+        """Terminate but keep the instance for a reset (a failure here shows at the next reset), once, and
+        only from step mode: FMI 2.0 and 3.0 allow no terminate from the instantiated state, initialization
+        mode or after an error status (then only a reset or freeing the instance)."""
+        if self.instantiated and self.mode == STEPPING:
+            self.mode = TERMINATED
             try:
                 self._terminate()
             except Exception:  # noqa: BLE001 - the next reset reports a broken instance
                 pass
 
     def close(self) -> None:
-        """Terminate (unless fatal), free the instance and remove the extracted files."""
+        """Terminate (from step mode, see :meth:`terminate`), free the instance and remove the extracted
+        files."""
         try:
-            if self.instantiated and not self.fatal:
+            if not self.fatal:
                 self.terminate()
             self._free()
         finally:
             self.instantiated = False
+            self.mode = NOT_INSTANTIATED
             self._remove_folder()
 
     def _remove_folder(self) -> None:
@@ -332,7 +359,7 @@ class Fmi2Instance(FmuInstance):
         self.slave.instantiate(loggingOn=logging_on, callbacks=self.callbacks)
         self._handle = self.slave.component
 
-    def enter_initialization(self, start_time: float, stop_time: float | None) -> None:
+    def _enter_initialization(self, start_time: float, stop_time: float | None) -> None:
         slave = self.slave
         self.call(
             "fmi2SetupExperiment",
@@ -341,7 +368,7 @@ class Fmi2Instance(FmuInstance):
         )
         self.call("fmi2EnterInitializationMode", start_time, slave.enterInitializationMode)
 
-    def exit_initialization(self, t: float) -> None:
+    def _exit_initialization(self, t: float) -> None:
         self.call("fmi2ExitInitializationMode", t, self.slave.exitInitializationMode)
 
     def make_port(self, type_name: str, names: list[str], direction: str) -> Port:
@@ -426,7 +453,7 @@ class Fmi3Instance(FmuInstance):
             raise
         self._handle = self.slave.component
 
-    def enter_initialization(self, start_time: float, stop_time: float | None) -> None:
+    def _enter_initialization(self, start_time: float, stop_time: float | None) -> None:
         slave = self.slave
         self.call(
             "fmi3EnterInitializationMode",
@@ -434,7 +461,7 @@ class Fmi3Instance(FmuInstance):
             lambda: slave.enterInitializationMode(startTime=start_time, stopTime=stop_time),
         )
 
-    def exit_initialization(self, t: float) -> None:
+    def _exit_initialization(self, t: float) -> None:
         self.call("fmi3ExitInitializationMode", t, self.slave.exitInitializationMode)
 
     def make_port(self, type_name: str, names: list[str], direction: str) -> Port:

@@ -543,12 +543,25 @@ def _add_animate(sub: Any) -> None:
     p.set_defaults(func=cmd_animate)
 
 
+class _ReportedInTheError(logging.Filter):
+    """Drops an FMU's error messages from the log output: the master raises on every FMU error and its
+    error line, which the command prints, carries the FMU's message; printed as it comes too, one mistake
+    would read twice. Warnings and ``--debug`` output stay."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (record.name == "cosim.fmu" and record.levelno >= logging.ERROR)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.debug else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
     )
+    if not args.debug:
+        for handler in logging.getLogger().handlers:
+            if not any(isinstance(f, _ReportedInTheError) for f in handler.filters):
+                handler.addFilter(_ReportedInTheError())
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
