@@ -30,12 +30,12 @@ SOURCES = [
     "controller_fmu/native/robot.c",
     "controller_fmu/native/dsc.c",
     "controller_fmu/native/observer_dsc.c",
-    "controller_fmu/native/fdsc_message.c",
+    "fmu_support/native/common/fdsc_message.c",
     "fmu_support/native/fdsc_repr.c",
-    "plant_fmu/native/kinematics.c",
+    "fmu_support/native/common/kinematics.c",
     "plant_fmu/native/dynamics_generated.c",
 ]
-INCLUDES = ["controller_fmu/native", "plant_fmu/native", "fmu_support/native"]
+INCLUDES = ["controller_fmu/native", "plant_fmu/native", "fmu_support/native/common", "fmu_support/native"]
 N_RANDOM = 1500
 MESSAGE_SIZE = 1024
 

@@ -33,11 +33,11 @@ SOURCES = [
     "cueing_fmu/native/perception.c",
     "cueing_fmu/native/mpc.c",
     "cueing_fmu/native/washout.c",
-    "plant_fmu/native/kinematics.c",
-    "controller_fmu/native/fdsc_message.c",
+    "fmu_support/native/common/kinematics.c",
+    "fmu_support/native/common/fdsc_message.c",
     "fmu_support/native/fdsc_repr.c",
 ]
-INCLUDES = ["cueing_fmu/native", "controller_fmu/native", "plant_fmu/native", "fmu_support/native"]
+INCLUDES = ["cueing_fmu/native", "fmu_support/native/common", "fmu_support/native"]
 MESSAGE_SIZE = 1024
 INTEGER_FIELDS = ("algorithm", "mpc_iterations", "use_preview")
 REAL_FIELDS = [f.name for f in fields(CueingSettings) if f.name not in INTEGER_FIELDS]

@@ -48,7 +48,7 @@ from plant_fmu.parameters import ROBOT_FIELDS, PlatformParameters
 from plant_fmu.platform import IntegratorSettings, PlatformSimulator
 
 SOURCES = [*CONTROLLER_SOURCES, "plant_fmu/native/platform.c", "plant_fmu/native/noise.c"]
-INCLUDES = ["controller_fmu/native", "plant_fmu/native", "fmu_support/native"]
+INCLUDES = ["controller_fmu/native", "plant_fmu/native", "fmu_support/native/common", "fmu_support/native"]
 N_RANDOM = 1500
 MESSAGE_SIZE = 1024
 

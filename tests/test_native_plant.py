@@ -29,13 +29,13 @@ from plant_fmu.platform import IntegratorSettings, PlatformSimulator
 
 NATIVE = "plant_fmu/native"
 SOURCES = [
-    f"{NATIVE}/kinematics.c",
+    "fmu_support/native/common/kinematics.c",
     f"{NATIVE}/dynamics_generated.c",
     f"{NATIVE}/platform.c",
     f"{NATIVE}/noise.c",
     "fmu_support/native/fdsc_repr.c",
 ]
-INCLUDES = [NATIVE, "fmu_support/native"]
+INCLUDES = [NATIVE, "fmu_support/native/common", "fmu_support/native"]
 N_RANDOM = 2000
 MESSAGE_SIZE = 512
 

@@ -29,13 +29,13 @@ from plant_fmu.parameters import ROBOT_FIELDS, PlatformParameters
 
 SOURCES = [
     "controller_fmu/native/reference.c",
-    "controller_fmu/native/csv_table.c",
+    "fmu_support/native/common/csv_table.c",
     "controller_fmu/native/robot.c",
-    "controller_fmu/native/fdsc_message.c",
+    "fmu_support/native/common/fdsc_message.c",
     "fmu_support/native/fdsc_repr.c",
-    "plant_fmu/native/kinematics.c",
+    "fmu_support/native/common/kinematics.c",
 ]
-INCLUDES = ["controller_fmu/native", "plant_fmu/native", "fmu_support/native"]
+INCLUDES = ["controller_fmu/native", "fmu_support/native/common", "fmu_support/native"]
 MESSAGE_SIZE = 8192
 SETTING_FIELDS = (
     "pz_amplitude",

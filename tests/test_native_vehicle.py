@@ -41,11 +41,11 @@ SOURCES = [
     "vehicle_fmu/native/manoeuvres.c",
     "vehicle_fmu/native/signal_table.c",
     "vehicle_fmu/native/vehicle_core.c",
-    "controller_fmu/native/csv_table.c",
-    "controller_fmu/native/fdsc_message.c",
+    "fmu_support/native/common/csv_table.c",
+    "fmu_support/native/common/fdsc_message.c",
     "fmu_support/native/fdsc_repr.c",
 ]
-INCLUDES = ["vehicle_fmu/native", "controller_fmu/native", "fmu_support/native"]
+INCLUDES = ["vehicle_fmu/native", "fmu_support/native/common", "fmu_support/native"]
 MESSAGE_SIZE = 8192
 HEADER = ",".join(vt.TABLE_HEADER)
 

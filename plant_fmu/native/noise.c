@@ -1,14 +1,14 @@
 /* Measurement noise in C; see noise.h. Each function names the Python code of plant_fmu/noise.py it
  * mirrors. */
 #ifndef _POSIX_C_SOURCE
-#define _POSIX_C_SOURCE 200809L /* uselocale, for messages in the C locale (plant_message.h) */
+#define _POSIX_C_SOURCE 200809L /* uselocale, for messages in the C locale (fdsc_c_locale.h) */
 #endif
 #include "fdsc_fp.h"
 
 #include "noise.h"
 
 #include "fdsc_repr.h"
-#include "plant_message.h"
+#include "fdsc_c_locale.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -83,7 +83,7 @@ int fdsc_gaussian_check_state(const FdscGaussianSource *source, char *message, s
     char flag[16];
     char r[FDSC_REPR_SIZE];
     if ((source->s[0] | source->s[1] | source->s[2] | source->s[3]) == 0) {
-        FDSC_PLANT_FAIL(message, message_size, "noise generator state must not be all zero");
+        FDSC_FAIL(message, message_size, "noise generator state must not be all zero");
     }
     if (!(source->has_spare == 0 || source->has_spare == 1) || !isfinite(source->spare)) {
         if (source->has_spare == 0 || source->has_spare == 1) {
@@ -91,9 +91,9 @@ int fdsc_gaussian_check_state(const FdscGaussianSource *source, char *message, s
         } else {
             snprintf(flag, sizeof flag, "%d", source->has_spare);
         }
-        FDSC_PLANT_FAIL(message, message_size,
-                        "noise generator spare must be a bool and a finite float, got %s, %s", flag,
-                        fdsc_repr(source->spare, r));
+        FDSC_FAIL(message, message_size,
+                  "noise generator spare must be a bool and a finite float, got %s, %s", flag,
+                  fdsc_repr(source->spare, r));
     }
     return 0;
 }
@@ -118,17 +118,17 @@ int fdsc_measurement_noise_validate(const FdscMeasurementNoise *noise, char *mes
     int i;
     for (i = 0; i < 4; i++) {
         if (!isfinite(values[i])) {
-            FDSC_PLANT_FAIL(message, message_size, "%s must be a finite number, got %s", NOISE_NAMES[i],
-                            fdsc_repr(values[i], r));
+            FDSC_FAIL(message, message_size, "%s must be a finite number, got %s", NOISE_NAMES[i],
+                      fdsc_repr(values[i], r));
         }
         if (values[i] < 0.0) {
-            FDSC_PLANT_FAIL(message, message_size, "%s must be >= 0 %s, got %s", NOISE_NAMES[i],
-                            NOISE_UNITS[i], fdsc_repr(values[i], r));
+            FDSC_FAIL(message, message_size, "%s must be >= 0 %s, got %s", NOISE_NAMES[i],
+                      NOISE_UNITS[i], fdsc_repr(values[i], r));
         }
     }
     if (noise->noise_seed < FDSC_NOISE_SEED_MIN || noise->noise_seed > FDSC_NOISE_SEED_MAX) {
-        FDSC_PLANT_FAIL(message, message_size, "noise_seed must be an integer in [%lld, %lld], got %lld",
-                        FDSC_NOISE_SEED_MIN, FDSC_NOISE_SEED_MAX, noise->noise_seed);
+        FDSC_FAIL(message, message_size, "noise_seed must be an integer in [%lld, %lld], got %lld",
+                  FDSC_NOISE_SEED_MIN, FDSC_NOISE_SEED_MAX, noise->noise_seed);
     }
     return 0;
 }

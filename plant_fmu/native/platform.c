@@ -3,7 +3,7 @@
  * are written as Python evaluates them (min(a, b) = b if b < a else a), sums start from 0.0 as Python
  * 3.11's sum() does, and ** is pow(). */
 #ifndef _POSIX_C_SOURCE
-#define _POSIX_C_SOURCE 200809L /* uselocale, for messages in the C locale (plant_message.h) */
+#define _POSIX_C_SOURCE 200809L /* uselocale, for messages in the C locale (fdsc_c_locale.h) */
 #endif
 #include "fdsc_fp.h"
 
@@ -12,7 +12,7 @@
 #include "dynamics_generated.h"
 #include "fdsc_repr.h"
 #include "kinematics.h"
-#include "plant_message.h"
+#include "fdsc_c_locale.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -147,49 +147,49 @@ int fdsc_platform_parameters_validate(const FdscPlatformParameters *p, char *mes
     for (i = 0; i < FDSC_PLATFORM_PARAMETER_COUNT; i++) {
         const double value = parameter_value(p, i);
         if (!isfinite(value)) {
-            FDSC_PLANT_FAIL(message, message_size, "%s must be finite, got %s", PARAMETER_NAMES[i],
-                            fdsc_repr(value, r1));
+            FDSC_FAIL(message, message_size, "%s must be finite, got %s", PARAMETER_NAMES[i],
+                      fdsc_repr(value, r1));
         }
     }
     for (k = 0; k < sizeof POSITIVE / sizeof POSITIVE[0]; k++) {
         const int index = POSITIVE[k];
         const double value = parameter_value(p, index);
         if (value <= 0.0) {
-            FDSC_PLANT_FAIL(message, message_size, "%s must be > 0 %s, got %s", PARAMETER_NAMES[index],
-                            PARAMETER_UNITS[index], fdsc_repr(value, r1));
+            FDSC_FAIL(message, message_size, "%s must be > 0 %s, got %s", PARAMETER_NAMES[index],
+                      PARAMETER_UNITS[index], fdsc_repr(value, r1));
         }
     }
     for (k = 0; k < sizeof NON_NEGATIVE / sizeof NON_NEGATIVE[0]; k++) {
         const int index = NON_NEGATIVE[k];
         const double value = parameter_value(p, index);
         if (value < 0.0) {
-            FDSC_PLANT_FAIL(message, message_size, "%s must be >= 0 %s, got %s", PARAMETER_NAMES[index],
-                            PARAMETER_UNITS[index], fdsc_repr(value, r1));
+            FDSC_FAIL(message, message_size, "%s must be >= 0 %s, got %s", PARAMETER_NAMES[index],
+                      PARAMETER_UNITS[index], fdsc_repr(value, r1));
         }
     }
     if (p->l_min >= p->l_max) {
-        FDSC_PLANT_FAIL(message, message_size, "l_min must be < l_max, got l_min=%s m, l_max=%s m",
-                        fdsc_repr(p->l_min, r1), fdsc_repr(p->l_max, r2));
+        FDSC_FAIL(message, message_size, "l_min must be < l_max, got l_min=%s m, l_max=%s m",
+                  fdsc_repr(p->l_min, r1), fdsc_repr(p->l_max, r2));
     }
     if (!(p->l_min <= p->l0 && p->l0 <= p->l_max)) {
-        FDSC_PLANT_FAIL(message, message_size, "l0 must lie in [l_min, l_max] = [%s, %s] m, got %s",
-                        fdsc_repr(p->l_min, r1), fdsc_repr(p->l_max, r2), fdsc_repr(p->l0, r3));
+        FDSC_FAIL(message, message_size, "l0 must lie in [l_min, l_max] = [%s, %s] m, got %s",
+                  fdsc_repr(p->l_min, r1), fdsc_repr(p->l_max, r2), fdsc_repr(p->l0, r3));
     }
     if (p->l_max - p->l_min >= 2.0 * sqrt(3.0) * p->a) {
-        FDSC_PLANT_FAIL(message, message_size,
-                        "a = %s m is too small for the stroke l_max - l_min = %s m "
-                        "(needs l_max - l_min < 2*sqrt(3)*a)",
-                        fdsc_repr(p->a, r1), fdsc_repr(p->l_max - p->l_min, r2));
+        FDSC_FAIL(message, message_size,
+                  "a = %s m is too small for the stroke l_max - l_min = %s m "
+                  "(needs l_max - l_min < 2*sqrt(3)*a)",
+                  fdsc_repr(p->a, r1), fdsc_repr(p->l_max - p->l_min, r2));
     }
     if (p->h_h < -1.0 || p->h_h > 3.0 || fabs(p->x_h) > 3.0 * p->a || fabs(p->y_h) > 3.0 * p->a) {
-        FDSC_PLANT_FAIL(message, message_size,
-                        "person centre of mass (%s, %s, %s) m lies outside the platform",
-                        fdsc_repr(p->x_h, r1), fdsc_repr(p->y_h, r2), fdsc_repr(p->h_h, r3));
+        FDSC_FAIL(message, message_size,
+                  "person centre of mass (%s, %s, %s) m lies outside the platform",
+                  fdsc_repr(p->x_h, r1), fdsc_repr(p->y_h, r2), fdsc_repr(p->h_h, r3));
     }
     if (p->m_h > 0.0 && p->weight_amplitude > p->m_h * p->g) {
-        FDSC_PLANT_FAIL(message, message_size,
-                        "weight_amplitude must not exceed the person's weight m_h*g = %.6g N, got %s",
-                        p->m_h * p->g, fdsc_repr(p->weight_amplitude, r1));
+        FDSC_FAIL(message, message_size,
+                  "weight_amplitude must not exceed the person's weight m_h*g = %.6g N, got %s",
+                  p->m_h * p->g, fdsc_repr(p->weight_amplitude, r1));
     }
     return 0;
 }
@@ -227,19 +227,19 @@ void fdsc_integrator_settings_default(FdscIntegratorSettings *s) {
 int fdsc_integrator_settings_validate(const FdscIntegratorSettings *s, char *message, size_t message_size) {
     char r[FDSC_REPR_SIZE];
     if (!(isfinite(s->rtol) && s->rtol > 0.0)) {
-        FDSC_PLANT_FAIL(message, message_size, "rtol must be > 0 and finite, got %s", fdsc_repr(s->rtol, r));
+        FDSC_FAIL(message, message_size, "rtol must be > 0 and finite, got %s", fdsc_repr(s->rtol, r));
     }
     if (!(isfinite(s->atol) && s->atol > 0.0)) {
-        FDSC_PLANT_FAIL(message, message_size, "atol must be > 0 and finite, got %s", fdsc_repr(s->atol, r));
+        FDSC_FAIL(message, message_size, "atol must be > 0 and finite, got %s", fdsc_repr(s->atol, r));
     }
     if (s->rtol >= 1.0) {
-        FDSC_PLANT_FAIL(message, message_size, "rtol must be < 1, got %s", fdsc_repr(s->rtol, r));
+        FDSC_FAIL(message, message_size, "rtol must be < 1, got %s", fdsc_repr(s->rtol, r));
     }
     if (s->integrator != FDSC_INTEGRATOR_BS32 && s->integrator != FDSC_INTEGRATOR_DP54) {
-        FDSC_PLANT_FAIL(message, message_size, "integrator must be one of [0, 1], got %d", s->integrator);
+        FDSC_FAIL(message, message_size, "integrator must be one of [0, 1], got %d", s->integrator);
     }
     if (s->max_steps < 1) {
-        FDSC_PLANT_FAIL(message, message_size, "max_steps must be >= 1, got %d", s->max_steps);
+        FDSC_FAIL(message, message_size, "max_steps must be >= 1, got %d", s->max_steps);
     }
     return 0;
 }
@@ -256,16 +256,16 @@ int fdsc_solve_spd4(const double m[10], const double rhs[4], double x[4], char *
     double d1, d2, d3, d4, l21, l31, l41, u32, u42, l32, l42, u43, l43, y2, y3, y4, x1, x2, x3, x4;
     d1 = m11;
     if (!(d1 > PIVOT_TOLERANCE * fabs(m11)) || !(d1 < INFINITY)) {
-        FDSC_PLANT_FAIL(message, message_size, "matrix is not positive definite: pivot d1 = M11 = %s",
-                        fdsc_repr(d1, r1));
+        FDSC_FAIL(message, message_size, "matrix is not positive definite: pivot d1 = M11 = %s",
+                  fdsc_repr(d1, r1));
     }
     l21 = m12 / d1;
     l31 = m13 / d1;
     l41 = m14 / d1;
     d2 = m22 - l21 * m12;
     if (!(d2 > PIVOT_TOLERANCE * fabs(m22))) {
-        FDSC_PLANT_FAIL(message, message_size, "matrix is not positive definite: pivot d2 = %s (M22 = %s)",
-                        fdsc_repr(d2, r1), fdsc_repr(m22, r2));
+        FDSC_FAIL(message, message_size, "matrix is not positive definite: pivot d2 = %s (M22 = %s)",
+                  fdsc_repr(d2, r1), fdsc_repr(m22, r2));
     }
     u32 = m23 - l31 * m12;
     u42 = m24 - l41 * m12;
@@ -273,15 +273,15 @@ int fdsc_solve_spd4(const double m[10], const double rhs[4], double x[4], char *
     l42 = u42 / d2;
     d3 = m33 - l31 * m13 - l32 * u32;
     if (!(d3 > PIVOT_TOLERANCE * fabs(m33))) {
-        FDSC_PLANT_FAIL(message, message_size, "matrix is not positive definite: pivot d3 = %s (M33 = %s)",
-                        fdsc_repr(d3, r1), fdsc_repr(m33, r2));
+        FDSC_FAIL(message, message_size, "matrix is not positive definite: pivot d3 = %s (M33 = %s)",
+                  fdsc_repr(d3, r1), fdsc_repr(m33, r2));
     }
     u43 = m34 - l41 * m13 - l42 * u32;
     l43 = u43 / d3;
     d4 = m44 - l41 * m14 - l42 * u42 - l43 * u43;
     if (!(d4 > PIVOT_TOLERANCE * fabs(m44))) {
-        FDSC_PLANT_FAIL(message, message_size, "matrix is not positive definite: pivot d4 = %s (M44 = %s)",
-                        fdsc_repr(d4, r1), fdsc_repr(m44, r2));
+        FDSC_FAIL(message, message_size, "matrix is not positive definite: pivot d4 = %s (M44 = %s)",
+                  fdsc_repr(d4, r1), fdsc_repr(m44, r2));
     }
     y2 = b2 - l21 * b1;
     y3 = b3 - l31 * b1 - l32 * y2;
@@ -343,9 +343,9 @@ int fdsc_platform_person_weight(const FdscPlatform *platform, double t, double *
     if (p->weight_amplitude != 0.0) {
         const double angle = TWO_PI * p->weight_frequency * t;
         if (isinf(angle)) {
-            FDSC_PLANT_FAIL(message, message_size, "math domain error"); /* math.sin(inf) raises */
-        }
-        w += p->weight_amplitude * sin(angle);
+            FDSC_FAIL(message, message_size, "math domain error"); /* math.sin(inf) raises */
+  }
+  w += p->weight_amplitude * sin(angle);
     }
     *weight = w;
     return 0;
@@ -468,8 +468,8 @@ static int integrate(FdscPlatform *platform, double t0, const double y0[8], cons
         double err_sq = 0.0;
         double err;
         if (steps >= s->max_steps) {
-            FDSC_PLANT_FAIL(message, message_size, "more than %d integrator steps in [%s, %s] s",
-                            s->max_steps, fdsc_repr(t0, r1), fdsc_repr(t1, r2));
+            FDSC_FAIL(message, message_size, "more than %d integrator steps in [%s, %s] s",
+                      s->max_steps, fdsc_repr(t0, r1), fdsc_repr(t1, r2));
         }
         steps += 1;
         last = h >= remaining * (1.0 - 1e-12);
@@ -536,8 +536,8 @@ static int integrate(FdscPlatform *platform, double t0, const double y0[8], cons
         }
         err = sqrt(err_sq / 8.0); /* err_sq / n */
         if (!isfinite(err)) {
-            FDSC_PLANT_FAIL(message, message_size, "the state stopped being finite at t = %s s",
-                            fdsc_repr(t, r1));
+            FDSC_FAIL(message, message_size, "the state stopped being finite at t = %s s",
+                      fdsc_repr(t, r1));
         }
         if (err <= 1.0) {
             double factor;
@@ -553,8 +553,8 @@ static int integrate(FdscPlatform *platform, double t0, const double y0[8], cons
             platform->state.rejected += 1;
             h *= py_max(0.1, 0.9 * pow(err, exponent));
             if (h < h_min) {
-                FDSC_PLANT_FAIL(message, message_size, "step size fell below %.3g s at t = %s s", h_min,
-                                fdsc_repr(t, r1));
+                FDSC_FAIL(message, message_size, "step size fell below %.3g s at t = %s s", h_min,
+                          fdsc_repr(t, r1));
             }
         }
     }
@@ -599,17 +599,17 @@ int fdsc_platform_initialize_with_noise(FdscPlatform *platform, const FdscPlatfo
     }
     for (i = 0; i < STATE_SIZE; i++) {
         if (!isfinite(state[i])) {
-            FdscPlantLocale scope;
+            FdscCLocale scope;
             size_t used = 0;
             int k;
-            fdsc_plant_locale_enter(&scope);
+            fdsc_c_locale_enter(&scope);
             for (k = 0; k < STATE_SIZE; k++) { /* repr of the Python list */
                 used += (size_t)snprintf(list + used, sizeof list - used, "%s%s", k ? ", " : "[",
                                          fdsc_repr(state[k], r));
             }
-            fdsc_plant_locale_leave(&scope);
-            FDSC_PLANT_FAIL(message, message_size,
-                            "initial state must be 4 finite positions and 4 finite rates, got %s]", list);
+            fdsc_c_locale_leave(&scope);
+            FDSC_FAIL(message, message_size,
+                      "initial state must be 4 finite positions and 4 finite rates, got %s]", list);
         }
     }
     if (fdsc_forward_kinematics(params->a, params->l0, state[0], state[1], state[2], pose, message,
@@ -642,9 +642,9 @@ int fdsc_platform_check_initial_stroke(const FdscPlatformParameters *params, con
     for (i = 0; i < 3; i++) {
         const double length = q0[i];
         if (!(params->l_min <= length && length <= params->l_max)) {
-            FDSC_PLANT_FAIL(message, message_size, "l%d_0 = %s m lies outside the stroke [%s, %s] m", i + 1,
-                            fdsc_repr(length, r1), fdsc_repr(params->l_min, r2),
-                            fdsc_repr(params->l_max, r3));
+            FDSC_FAIL(message, message_size, "l%d_0 = %s m lies outside the stroke [%s, %s] m", i + 1,
+                      fdsc_repr(length, r1), fdsc_repr(params->l_min, r2),
+                      fdsc_repr(params->l_max, r3));
         }
     }
     return 0;
@@ -695,8 +695,8 @@ int fdsc_platform_step(FdscPlatform *platform, double dt, char *message, size_t 
     double h = state->h;
     int i;
     if (!(isfinite(dt) && dt > 0.0)) {
-        FDSC_PLANT_FAIL(message, message_size, "step size must be > 0 s and finite, got %s",
-                        fdsc_repr(dt, r));
+        FDSC_FAIL(message, message_size, "step size must be > 0 s and finite, got %s",
+                  fdsc_repr(dt, r));
     }
     memcpy(contacts, state->in_contact, sizeof contacts);
     hits = state->end_stop_hits;
@@ -705,15 +705,15 @@ int fdsc_platform_step(FdscPlatform *platform, double dt, char *message, size_t 
         integrate(platform, state->t, state->y, k0, state->t + dt, state->h, y, &h, inner, sizeof inner)) {
         memcpy(state->in_contact, contacts, sizeof contacts);
         state->end_stop_hits = hits;
-        FDSC_PLANT_FAIL(message, message_size, "plant integration failed at t = %s s: %s",
-                        fdsc_repr(state->t, r), inner);
+        FDSC_FAIL(message, message_size, "plant integration failed at t = %s s: %s",
+                  fdsc_repr(state->t, r), inner);
     }
     for (i = 0; i < STATE_SIZE; i++) {
         if (!isfinite(y[i])) {
             memcpy(state->in_contact, contacts, sizeof contacts);
             state->end_stop_hits = hits;
-            FDSC_PLANT_FAIL(message, message_size, "plant state is not finite after t = %s s",
-                            fdsc_repr(state->t, r));
+            FDSC_FAIL(message, message_size, "plant state is not finite after t = %s s",
+                      fdsc_repr(state->t, r));
         }
     }
     memcpy(state->y, y, sizeof y);

@@ -1,12 +1,12 @@
 #ifndef _POSIX_C_SOURCE
-#define _POSIX_C_SOURCE 200809L /* uselocale, for messages in the C locale (plant_message.h) */
+#define _POSIX_C_SOURCE 200809L /* uselocale, for messages in the C locale (fdsc_c_locale.h) */
 #endif
 #include "fdsc_fp.h"
 
 #include "kinematics.h"
 
 #include "fdsc_repr.h"
-#include "plant_message.h"
+#include "fdsc_c_locale.h"
 
 #include <math.h>
 
@@ -55,15 +55,15 @@ int fdsc_forward_kinematics(double a, double l0, double l1, double l2, double l3
     double alpha;
     double s_beta;
     if (!(-1.0 < s_alpha && s_alpha < 1.0)) {
-        FDSC_PLANT_FAIL(message, message_size, "legs l2=%s m, l3=%s m describe no roll angle for a=%s m",
-                        fdsc_repr(l2, r2), fdsc_repr(l3, r3), fdsc_repr(a, ra));
+        FDSC_FAIL(message, message_size, "legs l2=%s m, l3=%s m describe no roll angle for a=%s m",
+                  fdsc_repr(l2, r2), fdsc_repr(l3, r3), fdsc_repr(a, ra));
     }
     alpha = asin(s_alpha);
     s_beta = (0.5 * (l2 + l3) - l1) / (3.0 * a * cos(alpha));
     if (!(-1.0 < s_beta && s_beta < 1.0)) {
-        FDSC_PLANT_FAIL(message, message_size,
-                        "legs l1=%s, l2=%s, l3=%s m describe no pitch angle for a=%s m", fdsc_repr(l1, r1),
-                        fdsc_repr(l2, r2), fdsc_repr(l3, r3), fdsc_repr(a, ra));
+        FDSC_FAIL(message, message_size,
+                  "legs l1=%s, l2=%s, l3=%s m describe no pitch angle for a=%s m", fdsc_repr(l1, r1),
+                  fdsc_repr(l2, r2), fdsc_repr(l3, r3), fdsc_repr(a, ra));
     }
     pose[0] = pz;
     pose[1] = alpha;

@@ -1,4 +1,5 @@
-/* Error and warning texts of the controller and reference cores, written the way the Python cores write them.
+/* Error and warning texts of the native cores (controller, reference, vehicle, cueing), written the way
+ * the Python cores write them.
  *
  * Every function formats with the "C" numeric locale of the calling thread (a host that called
  * setlocale(LC_ALL, "") may use a decimal comma; Python never does), writes at most message_size bytes and
@@ -40,11 +41,6 @@ const char *fdsc_message_g(double x, int precision, char *out);
  * difference). Bytes that are not valid UTF-8 are written as \udcNN, as Python shows a file name decoded
  * with surrogateescape. Truncated to out_size (terminated). Returns out. */
 const char *fdsc_message_repr_string(const char *s, char *out, size_t out_size);
-
-/* Python's "not s.strip()" for the str the UTF-8 text s decodes to: 1 when s holds only whitespace code
- * points of str.isspace() (\t \n \v \f \r \x1c-\x1f space U+0085 U+00A0 U+1680 U+2000-U+200A U+2028
- * U+2029 U+202F U+205F U+3000) or nothing; 0 otherwise (also for bytes that are not UTF-8). */
-int fdsc_message_is_blank(const char *s);
 
 /* Python's "not s.strip()" for the str the UTF-8 text s decodes to: 1 when s holds only whitespace code
  * points of str.isspace() (\t \n \v \f \r \x1c-\x1f space U+0085 U+00A0 U+1680 U+2000-U+200A U+2028
