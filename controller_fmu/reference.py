@@ -10,10 +10,18 @@ from __future__ import annotations
 import bisect
 import math
 import os
-import stat
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
+from fmu_support import table as shared_table
+from fmu_support.table import (  # noqa: F401 (the shared reader's names, as the reference's)
+    MAX_LINE_LENGTH,
+    MAX_TABLE_BYTES,
+    MAX_TABLE_ROWS,
+    TableError,
+    TableFormat,
+    resolve_table_file,
+)
 from plant_fmu.kinematics import inverse_kinematics
 from plant_fmu.parameters import PlatformParameters
 
@@ -217,173 +225,22 @@ def _natural_spline_curvatures(t: Sequence[float], y: Sequence[float]) -> tuple[
     return tuple(m)
 
 
-MAX_TABLE_BYTES = 64 * 1024 * 1024
-"""Largest table file accepted [bytes]."""
-
-MAX_TABLE_ROWS = 1_000_000
-"""Most data rows accepted in a table."""
-
-MAX_LINE_LENGTH = 1024
-"""Longest line accepted in a table [characters, line end excluded]."""
-
-_BLANKS = " \t\r"
-_DIGITS = "0123456789"
-
-
-class TableError(ValueError):
-    """A reference table cannot be used; the message names the file, the line and what was expected."""
-
-
-def _table_error(path: str, line: int, message: str) -> TableError:
-    return TableError(f"reference table {path!r}, line {line}: {message}")
-
-
-def _file_error(path: str, message: str) -> TableError:
-    return TableError(f"reference table {path!r}: {message}")
-
-
-def is_decimal_number(text: str) -> bool:
-    """True for [+-] digits [. digits] [e [+-] digits] (at least one digit before the exponent), as C mirrors.
-
-    Deliberately narrower than ``float()``: no underscores, no hexadecimal, no words; ``inf`` and ``nan``
-    are recognised separately so that they can be reported as not finite.
-    """
-    n = len(text)
-    i = 0
-    if i < n and text[i] in "+-":
-        i += 1
-    digits = 0
-    while i < n and text[i] in _DIGITS:
-        i += 1
-        digits += 1
-    if i < n and text[i] == ".":
-        i += 1
-        while i < n and text[i] in _DIGITS:
-            i += 1
-            digits += 1
-    if digits == 0:
-        return False
-    if i < n and text[i] in "eE":
-        i += 1
-        if i < n and text[i] in "+-":
-            i += 1
-        exponent_digits = 0
-        while i < n and text[i] in _DIGITS:
-            i += 1
-            exponent_digits += 1
-        if exponent_digits == 0:
-            return False
-    return i == n
-
-
-_NON_FINITE = {"inf": math.inf, "infinity": math.inf, "nan": math.nan}
-
-
-def _non_finite_word(text: str) -> float | None:
-    """inf, infinity or nan with an optional sign, any case; None for anything else."""
-    sign = -1.0 if text[:1] == "-" else 1.0
-    word = text[1:] if text[:1] in "+-" else text
-    value = _NON_FINITE.get(word.lower())
-    return None if value is None else sign * value
+REFERENCE_TABLE = TableFormat("reference table", TABLE_HEADER)
+"""How a reference table looks to the shared reader (fmu_support/table.py): its word and its header."""
 
 
 def read_table_bytes(path: str, max_bytes: int = MAX_TABLE_BYTES) -> bytes:
     """The bytes of a regular file of at most ``max_bytes``; never blocks on a FIFO or a device."""
-    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
-    try:
-        fd = os.open(path, flags)
-    except OSError as exc:
-        raise _file_error(path, f"cannot read the file ({exc.strerror or exc})") from None
-    try:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            raise _file_error(path, "is not a regular file (a directory, FIFO, socket or device); refused")
-        if info.st_size > max_bytes:
-            raise _file_error(path, f"has {info.st_size} bytes, more than the limit of {max_bytes} bytes")
-        chunks = []
-        size = 0
-        while True:
-            chunk = os.read(fd, 1 << 20)
-            if not chunk:
-                break
-            size += len(chunk)
-            if size > max_bytes:  # the file grew while it was read
-                raise _file_error(path, f"has more than the limit of {max_bytes} bytes")
-            chunks.append(chunk)
-        return b"".join(chunks)
-    except OSError as exc:
-        raise _file_error(path, f"cannot read the file ({exc.strerror or exc})") from None
-    finally:
-        os.close(fd)
+    return shared_table.read_table_bytes(REFERENCE_TABLE, path, max_bytes)
 
 
 def parse_table(path: str, data: bytes) -> ReferenceTable:
     """Parse the CSV ``data`` of the file ``path`` (used in messages only) and fit the splines.
 
-    Rules (the native reader implements the same, with the same messages): an optional UTF-8 byte-order
-    mark; lines end in LF or CRLF and hold at most MAX_LINE_LENGTH characters, ASCII only; the header is
-    time,pz,alpha,beta,gamma; every data row has five comma-separated decimal numbers (blanks around a cell
-    are ignored, blank lines are skipped); times strictly increase; 2 to MAX_TABLE_ROWS rows. Messages
-    quote only what locates the fault (a line number, a field count, an expected column name, a non-finite
-    number), never the content of a line.
+    The rules and messages are the shared reader's (:func:`fmu_support.table.parse_columns`, with the
+    header time,pz,alpha,beta,gamma; at most MAX_TABLE_ROWS rows); the native reader implements the same.
     """
-    if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]
-    lines = data.split(b"\n")
-    if lines and lines[-1] == b"":
-        lines.pop()
-    if not lines:
-        raise _file_error(path, f"is empty; the header {','.join(TABLE_HEADER)} is expected")
-    times: list[float] = []
-    columns: list[list[float]] = [[], [], [], []]
-    expected = ",".join(TABLE_HEADER)
-    for number, raw in enumerate(lines, start=1):
-        if len(raw) > MAX_LINE_LENGTH + (1 if raw.endswith(b"\r") else 0):
-            raise _table_error(path, number, f"is longer than {MAX_LINE_LENGTH} characters")
-        if not raw.isascii():
-            raise _table_error(path, number, "holds a byte that is not ASCII text")
-        text = raw.decode("ascii")
-        cells = [cell.strip(_BLANKS) for cell in text.split(",")]
-        if number == 1:
-            if len(cells) != len(TABLE_HEADER):
-                raise _table_error(
-                    path,
-                    number,
-                    f"header must be {expected} ({len(TABLE_HEADER)} fields), got {len(cells)} fields",
-                )
-            for column, (cell, name) in enumerate(zip(cells, TABLE_HEADER), start=1):
-                if cell != name:
-                    raise _table_error(
-                        path, number, f"header must be {expected}; field {column} is not {name!r}"
-                    )
-            continue
-        if len(cells) == 1 and not cells[0]:
-            continue  # blank line
-        if len(cells) != len(TABLE_HEADER):
-            raise _table_error(path, number, f"expected {len(TABLE_HEADER)} cells, got {len(cells)}")
-        if len(times) >= MAX_TABLE_ROWS:
-            raise _table_error(path, number, f"more than {MAX_TABLE_ROWS} data rows")
-        values = []
-        for column, (cell, name) in enumerate(zip(cells, TABLE_HEADER), start=1):
-            if is_decimal_number(cell):
-                value = float(cell)
-            else:
-                word = _non_finite_word(cell)
-                if word is None:
-                    raise _table_error(path, number, f"{name} (column {column}) is not a number")
-                value = word
-            if not math.isfinite(value):
-                raise _table_error(path, number, f"{name} (column {column}) = {value:g} is not finite")
-            values.append(value)
-        if times and values[0] <= times[-1]:
-            raise _table_error(
-                path, number, f"time {values[0]:g} s does not increase (previous {times[-1]:g} s)"
-            )
-        times.append(values[0])
-        for column_values, value in zip(columns, values[1:]):
-            column_values.append(value)
-    if len(times) < 2:
-        raise _table_error(path, len(lines), f"at least 2 data rows are needed, got {len(times)}")
+    times, columns = shared_table.parse_columns(REFERENCE_TABLE, path, data, MAX_TABLE_ROWS)
     curvatures = tuple(_natural_spline_curvatures(times, column) for column in columns)
     return ReferenceTable(
         file=path, times=tuple(times), values=tuple(tuple(c) for c in columns), second_derivatives=curvatures
@@ -393,17 +250,6 @@ def parse_table(path: str, data: bytes) -> ReferenceTable:
 def load_table(path: str) -> ReferenceTable:
     """Read and parse the CSV table ``path`` (see :func:`parse_table`); :class:`TableError` names file and line."""
     return parse_table(path, read_table_bytes(path))
-
-
-def resolve_table_file(table_file: str, resources: str | None = None) -> str:
-    """The file a ``table_file`` parameter names: a bare file name is looked up in the FMU's ``resources``
-    folder first, then (like any other path) taken relative to the working directory; ``~`` is expanded."""
-    name = os.path.expanduser(table_file)
-    if resources and os.path.basename(name) == name and name not in ("", ".", ".."):
-        candidate = os.path.join(resources, name)
-        if os.path.isfile(candidate):
-            return candidate
-    return name
 
 
 def table_pose(table: ReferenceTable, t: float) -> Pose8:

@@ -511,7 +511,7 @@ def test_row_limit(lib: ctypes.CDLL, monkeypatch: pytest.MonkeyPatch) -> None:
     # the real limit, on the C side only (Python takes seconds to get there); the text from Python's builder
     rows = reference.MAX_TABLE_ROWS
     data = (HEADER + "\n").encode() + b"".join(b"%d,0,0,0,0\n" % i for i in range(rows + 1))
-    expected = str(reference._table_error("rows.csv", rows + 2, f"more than {rows} data rows"))
+    expected = str(reference.REFERENCE_TABLE.line_error("rows.csv", rows + 2, f"more than {rows} data rows"))
     assert c_parse(lib, "rows.csv", data)[1] == expected
     ok, message = c_parse(lib, "rows.csv", data[: data.rindex(b"\n", 0, len(data) - 1) + 1])
     assert message is None and ok.pointer.contents.rows == rows

@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "csv_table.h"
 #include "fdsc_instance.h"
 #include "reference.h"
 
@@ -19,60 +20,35 @@ typedef struct {
     FdscReferenceState bookkeeping;
 } ReferenceModelState;
 
-/* instance->resources: the loaded table and the file it came from. */
-typedef struct {
-    FdscReferenceTable *table;
-    char path[4096];
-} ReferenceResources;
-
 static const uint32_t OUTPUT_VRS[8] = {vr_pz_ref,  vr_alpha_ref,  vr_beta_ref,  vr_gamma_ref,
                                        vr_dpz_ref, vr_dalpha_ref, vr_dbeta_ref, vr_dgamma_ref};
 
 size_t fdsc_model_state_size(void) { return sizeof(ReferenceModelState); }
 
+/* The reader's load and destroy over a void pointer (instance->resources holds an FdscCsvResource). */
+static int load_any(const char *path, void **table, char *message, size_t message_size) {
+    FdscReferenceTable *loaded = NULL;
+    const int status = fdsc_reference_table_load(path, &loaded, message, message_size);
+    *table = loaded;
+    return status;
+}
+
+static void destroy_any(void *table) {
+    fdsc_reference_table_destroy((FdscReferenceTable *)table);
+}
+
 void fdsc_model_release(FdscInstance *instance) {
-    ReferenceResources *r = (ReferenceResources *)instance->resources;
-    if (r) {
-        fdsc_reference_table_destroy(r->table);
-        free(r);
-        instance->resources = NULL;
-    }
+    fdsc_csv_resource_release(&instance->resources, destroy_any);
 }
 
 static const FdscReferenceTable *table_of(const FdscInstance *instance) {
-    const ReferenceResources *r = (const ReferenceResources *)instance->resources;
-    return r ? r->table : NULL;
+    return (const FdscReferenceTable *)fdsc_csv_resource_table(instance->resources);
 }
 
 /* load_table(resolve_table_file(table_file, resources)) unless that file is the one already loaded. */
 static int load_table(FdscInstance *instance, int reuse, char *message, size_t message_size) {
-    char path[4096];
-    ReferenceResources *r = (ReferenceResources *)instance->resources;
-    FdscReferenceTable *table = NULL;
-    if (fdsc_reference_resolve_table_file(FDSC_STRING_VALUE(instance, vr_table_file), instance->resource_dir, path,
-                                          sizeof path)) {
-        snprintf(message, message_size, "table_file is longer than %lu bytes", (unsigned long)sizeof path - 1);
-        return 1;
-    }
-    if (reuse && r && r->table && strcmp(r->path, path) == 0) {
-        return 0;
-    }
-    if (fdsc_reference_table_load(path, &table, message, message_size)) {
-        return 1;
-    }
-    if (!r) {
-        r = (ReferenceResources *)calloc(1, sizeof *r);
-        if (!r) {
-            fdsc_reference_table_destroy(table);
-            snprintf(message, message_size, "out of memory");
-            return 1;
-        }
-        instance->resources = r;
-    }
-    fdsc_reference_table_destroy(r->table);
-    r->table = table;
-    memcpy(r->path, path, strlen(path) + 1);
-    return 0;
+    return fdsc_csv_resource_load(&instance->resources, FDSC_STRING_VALUE(instance, vr_table_file),
+                                  instance->resource_dir, reuse, load_any, destroy_any, message, message_size);
 }
 
 /* MotionReference._publish(t): the pose, published all or none, then the stroke bookkeeping. */

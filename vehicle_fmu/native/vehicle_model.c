@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "csv_table.h"
 #include "fdsc_instance.h"
 #include "vehicle_core.h"
 
@@ -21,12 +22,6 @@ typedef struct {
     FdscVehicleModel model;
     FdscVehicleState simulation;
 } VehicleModelState;
-
-/* instance->resources: the loaded table and the file it came from. */
-typedef struct {
-    FdscSignalTable *table;
-    char path[4096];
-} VehicleResources;
 
 /* The Real outputs in the table's order (REAL_OUTPUTS of vehicle_fmu/variables.py) start at vr_f_x: the
  * sample without its last two entries, then the preview. */
@@ -40,49 +35,30 @@ size_t fdsc_model_state_size(void) {
     return sizeof(VehicleModelState);
 }
 
+/* The reader's load and destroy over a void pointer (instance->resources holds an FdscCsvResource). */
+static int load_any(const char *path, void **table, char *message, size_t message_size) {
+    FdscSignalTable *loaded = NULL;
+    const int status = fdsc_signal_table_load(path, &loaded, message, message_size);
+    *table = loaded;
+    return status;
+}
+
+static void destroy_any(void *table) {
+    fdsc_signal_table_destroy((FdscSignalTable *)table);
+}
+
 void fdsc_model_release(FdscInstance *instance) {
-    VehicleResources *r = (VehicleResources *)instance->resources;
-    if (r) {
-        fdsc_signal_table_destroy(r->table);
-        free(r);
-        instance->resources = NULL;
-    }
+    fdsc_csv_resource_release(&instance->resources, destroy_any);
 }
 
 static const FdscSignalTable *table_of(const FdscInstance *instance) {
-    const VehicleResources *r = (const VehicleResources *)instance->resources;
-    return r ? r->table : NULL;
+    return (const FdscSignalTable *)fdsc_csv_resource_table(instance->resources);
 }
 
 /* load_table(resolve_table_file(table_file, resources)) unless that file is the one already loaded. */
 static int load_table(FdscInstance *instance, int reuse, char *message, size_t message_size) {
-    char path[4096];
-    VehicleResources *r = (VehicleResources *)instance->resources;
-    FdscSignalTable *table = NULL;
-    if (fdsc_signal_table_resolve_file(FDSC_STRING_VALUE(instance, vr_table_file), instance->resource_dir, path,
-                                       sizeof path)) {
-        snprintf(message, message_size, "table_file is longer than %lu bytes", (unsigned long)sizeof path - 1);
-        return 1;
-    }
-    if (reuse && r && r->table && strcmp(r->path, path) == 0) {
-        return 0;
-    }
-    if (fdsc_signal_table_load(path, &table, message, message_size)) {
-        return 1;
-    }
-    if (!r) {
-        r = (VehicleResources *)calloc(1, sizeof *r);
-        if (!r) {
-            fdsc_signal_table_destroy(table);
-            snprintf(message, message_size, "out of memory");
-            return 1;
-        }
-        instance->resources = r;
-    }
-    fdsc_signal_table_destroy(r->table);
-    r->table = table;
-    memcpy(r->path, path, strlen(path) + 1);
-    return 0;
+    return fdsc_csv_resource_load(&instance->resources, FDSC_STRING_VALUE(instance, vr_table_file),
+                                  instance->resource_dir, reuse, load_any, destroy_any, message, message_size);
 }
 
 /* The table declares the fields where the core expects them (appended variables go at the end). */

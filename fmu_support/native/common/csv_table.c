@@ -577,3 +577,49 @@ int fdsc_csv_resolve_file(const char *table_file, const char *resources, char *o
     }
     return 0;
 }
+
+/* ------------------------------------------------------------------------------------------ resources */
+
+int fdsc_csv_resource_load(void **resources, const char *table_file, const char *resource_dir, int reuse,
+                           FdscCsvTableLoad load, FdscCsvTableDestroy destroy, char *message, size_t message_size) {
+    char path[sizeof(((FdscCsvResource *)0)->path)];
+    FdscCsvResource *r = (FdscCsvResource *)*resources;
+    void *table = NULL;
+    if (fdsc_csv_resolve_file(table_file, resource_dir, path, sizeof path)) {
+        snprintf(message, message_size, "table_file is longer than %lu bytes", (unsigned long)sizeof path - 1);
+        return 1;
+    }
+    if (reuse && r && r->table && strcmp(r->path, path) == 0) {
+        return 0;
+    }
+    if (load(path, &table, message, message_size)) {
+        return 1;
+    }
+    if (!r) {
+        r = (FdscCsvResource *)calloc(1, sizeof *r);
+        if (!r) {
+            destroy(table);
+            snprintf(message, message_size, "out of memory");
+            return 1;
+        }
+        *resources = r;
+    }
+    destroy(r->table);
+    r->table = table;
+    memcpy(r->path, path, strlen(path) + 1);
+    return 0;
+}
+
+const void *fdsc_csv_resource_table(const void *resources) {
+    const FdscCsvResource *r = (const FdscCsvResource *)resources;
+    return r ? r->table : NULL;
+}
+
+void fdsc_csv_resource_release(void **resources, FdscCsvTableDestroy destroy) {
+    FdscCsvResource *r = (FdscCsvResource *)*resources;
+    if (r) {
+        destroy(r->table);
+        free(r);
+        *resources = NULL;
+    }
+}

@@ -62,4 +62,28 @@ int fdsc_csv_fail(char *message, size_t message_size, const char *kind, const ch
  * when out_size is too small for the result (out then holds "" when out_size > 0). */
 int fdsc_csv_resolve_file(const char *table_file, const char *resources, char *out, size_t out_size);
 
+/* The loaded table of an FMU adapter, kept outside the FMU state (instance->resources): the table, of the
+ * reader's own type (FdscReferenceTable, FdscSignalTable), and the file it came from. */
+typedef struct FdscCsvResource {
+    void *table;
+    char path[4096];
+} FdscCsvResource;
+
+/* The reader's load_table (0, or 1 with its message) and destroy, over the table as a void pointer. */
+typedef int (*FdscCsvTableLoad)(const char *path, void **table, char *message, size_t message_size);
+typedef void (*FdscCsvTableDestroy)(void *table);
+
+/* load_table(resolve_table_file(table_file, resource_dir)) into *resources (an FdscCsvResource, allocated
+ * on first use) unless reuse is set and that file is the one already loaded. Returns 0, or 1 with the
+ * message ("table_file is longer than 4095 bytes", "out of memory" or the reader's); *resources keeps its
+ * table then. */
+int fdsc_csv_resource_load(void **resources, const char *table_file, const char *resource_dir, int reuse,
+                           FdscCsvTableLoad load, FdscCsvTableDestroy destroy, char *message, size_t message_size);
+
+/* The table of resources (an FdscCsvResource or NULL); NULL when none is loaded. */
+const void *fdsc_csv_resource_table(const void *resources);
+
+/* Destroy the table and free the FdscCsvResource of *resources (NULL is ignored); *resources becomes NULL. */
+void fdsc_csv_resource_release(void **resources, FdscCsvTableDestroy destroy);
+
 #endif
