@@ -87,6 +87,11 @@ def _vector4(name: str, values: Sequence[float]) -> Vector4:
     return out  # type: ignore[return-value]
 
 
+def _tuple4(values: Sequence[float]) -> Vector4:
+    """The 4 entries of values as a Vector4."""
+    return values[0], values[1], values[2], values[3]
+
+
 def _mat_vec(m: Sequence[Sequence[float]], v: Sequence[float]) -> Vector4:
     """Product of a 4x4 matrix and a 4-vector, added left to right from 0.0 (Python 3.11's float sum()).
 
@@ -158,6 +163,29 @@ class DSCController:
             return self._M0, (0.0, 0.0, 0.0, 0.0), self._D0
         return self._dynamics.model(self._robot, q, dq)
 
+    def _surfaces(
+        self, q_ref: Sequence[float], dq_ref: Sequence[float], q: Sequence[float], dq: Sequence[float]
+    ) -> tuple[Vector4, Vector4, Vector4, Vector4, Vector4, Vector4, Vector4]:
+        """The start both laws share: the checked q, dq and e1, xbar2, x2d, dx2d, e2 [m, rad, m/s, m/s^2].
+
+        Starts the filter on the first call after reset (x2d = xbar2) and keeps xbar2 for :meth:`advance`.
+        """
+        q_ref = _vector4("q_ref", q_ref)
+        dq_ref = _vector4("dq_ref", dq_ref)
+        q4 = _vector4("q", q)
+        dq4 = _vector4("dq", dq)
+        k1 = self.gains.k1
+        tau = self.gains.tau
+        e1 = _tuple4([q4[i] - q_ref[i] for i in range(4)])
+        xbar2 = _tuple4([dq_ref[i] - k1 * e1[i] for i in range(4)])
+        if self._x2d is None:
+            self._x2d = list(xbar2)
+        x2d = _tuple4(self._x2d)
+        self._xbar2 = list(xbar2)
+        dx2d = _tuple4([(xbar2[i] - x2d[i]) / tau for i in range(4)])
+        e2 = _tuple4([dq4[i] - x2d[i] for i in range(4)])
+        return q4, dq4, e1, xbar2, x2d, dx2d, e2
+
     def evaluate(
         self, q_ref: Sequence[float], dq_ref: Sequence[float], q: Sequence[float], dq: Sequence[float]
     ) -> ControlOutput:
@@ -165,21 +193,8 @@ class DSCController:
 
         Changes no state except on the first call after reset, which sets x2d = xbar2.
         """
-        q_ref = _vector4("q_ref", q_ref)
-        dq_ref = _vector4("dq_ref", dq_ref)
-        q = _vector4("q", q)
-        dq = _vector4("dq", dq)
-        k1 = self.gains.k1
-        tau = self.gains.tau
+        q, dq, e1, xbar2, x2d, dx2d, e2 = self._surfaces(q_ref, dq_ref, q, dq)
         k2_eff = self.gains.k2_effective
-        e1 = tuple(q[i] - q_ref[i] for i in range(4))
-        xbar2 = tuple(dq_ref[i] - k1 * e1[i] for i in range(4))
-        if self._x2d is None:
-            self._x2d = list(xbar2)
-        x2d = tuple(self._x2d)
-        self._xbar2 = list(xbar2)
-        dx2d = tuple((xbar2[i] - x2d[i]) / tau for i in range(4))
-        e2 = tuple(dq[i] - x2d[i] for i in range(4))
         m_hat, h_hat, d_hat = self._nominal(q, dq)
         bracket = tuple(dx2d[i] - k2_eff * e2[i] for i in range(4))
         m_term = _mat_vec(m_hat, bracket)

@@ -141,23 +141,10 @@ class ObserverDSCController(DSCController):
 
         Changes no committed state except on the first call after reset (x2d = xbar2, z = L M_hat dq).
         """
-        q_ref = _vector4("q_ref", q_ref)
-        dq_ref = _vector4("dq_ref", dq_ref)
-        q = _vector4("q", q)
-        dq = _vector4("dq", dq)
-        k1 = self.gains.k1
-        tau = self.gains.tau
+        q, dq, e1, xbar2, x2d, dx2d, e2 = self._surfaces(q_ref, dq_ref, q, dq)
         k2_eff = self.gains.k2_effective
         bandwidth = self._bandwidth
         limits = self._limits
-        e1 = tuple(q[i] - q_ref[i] for i in range(4))
-        xbar2 = tuple(dq_ref[i] - k1 * e1[i] for i in range(4))
-        if self._x2d is None:
-            self._x2d = list(xbar2)
-        x2d = tuple(self._x2d)
-        self._xbar2 = list(xbar2)
-        dx2d = tuple((xbar2[i] - x2d[i]) / tau for i in range(4))
-        e2 = tuple(dq[i] - x2d[i] for i in range(4))
         s = tuple(dq[i] - xbar2[i] for i in range(4))
         m_hat, h_hat, d_nominal = self._nominal(q, dq)
         momentum = _mat_vec(m_hat, dq)

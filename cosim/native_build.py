@@ -159,6 +159,7 @@ RECIPES: tuple[NativeRecipe, ...] = (
             "fmu_support/native/common/fdsc_message.c",
             "controller_fmu/native/robot.c",
             "controller_fmu/native/fuzzy.c",
+            "controller_fmu/native/dsc_core.c",
             "controller_fmu/native/dsc.c",
             "controller_fmu/native/observer_dsc.c",
             "controller_fmu/native/controller_model.c",

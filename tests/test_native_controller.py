@@ -28,6 +28,7 @@ from plant_fmu.parameters import ROBOT_FIELDS, PlatformParameters
 SOURCES = [
     "controller_fmu/native/fuzzy.c",
     "controller_fmu/native/robot.c",
+    "controller_fmu/native/dsc_core.c",
     "controller_fmu/native/dsc.c",
     "controller_fmu/native/observer_dsc.c",
     "fmu_support/native/common/fdsc_message.c",

@@ -58,6 +58,7 @@ OUTPUT_VECTORS = ("u_unsaturated", "u", "e1", "e2", "F_ff", "xbar2", "x2d", "dx2
 
 LAYOUT_SOURCE = r"""
 #include <stddef.h>
+#include "dsc.h"
 #include "observer_dsc.h"
 #define F(type, field) offsetof(type, field)
 static const size_t LAYOUT[] = {
@@ -953,6 +954,7 @@ DRIVER_SOURCE = r"""
 /* Reads parameter sets and calls from stdin, prints every result as hex doubles (ASan/UBSan run). */
 #include <stdio.h>
 #include <string.h>
+#include "dsc.h"
 #include "observer_dsc.h"
 
 static int read_doubles(double *v, int n) {

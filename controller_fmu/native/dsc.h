@@ -33,27 +33,10 @@
 
 #include <stddef.h>
 
-#include "dynamics_generated.h"
-#include "fuzzy.h"
-#include "robot.h"
-
-#define FDSC_NOMINAL_REDUCED 0
-#define FDSC_NOMINAL_EXACT 1
-
-#define FDSC_LAW_PAPER 0    /* control_law: the paper's DSC, Fuzzy-DSC when use_fuzzy */
-#define FDSC_LAW_OBSERVER 1 /* control_law: observer DSC (observer_dsc.h); needs use_fuzzy = 0 */
+#include "dsc_core.h"
 
 /* Outputs of the FMU in value-reference order: the 16 of fdsc_dsc_output_values, then d_hat1..d_hat4. */
 #define FDSC_DSC_OUTPUT_COUNT 20
-
-/* DSCGains: k1 [1/s], filter time constant tau [s], k2 [1/s], robust bound rho and its constant eps. */
-typedef struct FdscDscGains {
-    double k1;
-    double tau;
-    double k2;
-    double rho;
-    double eps;
-} FdscDscGains;
 
 /* The DSCGains defaults (k1 4, tau 0.09, k2 50, rho 7, eps 0.5). */
 void fdsc_dsc_gains_defaults(FdscDscGains *gains);
@@ -61,9 +44,6 @@ void fdsc_dsc_gains_defaults(FdscDscGains *gains);
 /* DSCGains.__post_init__: all finite ("tau must be a finite number, got nan"), k1, tau, eps > 0
  * ("k1 must be > 0 1/s, got 0.0"), k2, rho >= 0 ("rho must be >= 0 (robust bound), got -1.0"). */
 int fdsc_dsc_gains_validate(const FdscDscGains *gains, char *message, size_t message_size);
-
-/* k2_effective = k2 + rho^2/(2 eps) [1/s]. */
-double fdsc_dsc_k2_effective(const FdscDscGains *gains);
 
 /* Every parameter of the FuzzyDSCController FMU, grouped as its variable table lists them. */
 typedef struct FdscDscParameters {
@@ -84,22 +64,6 @@ typedef struct FdscDscParameters {
 /* The FMU's start values (every default of the variable table). */
 void fdsc_dsc_parameters_defaults(FdscDscParameters *parameters);
 
-/* The controller: configuration and the nominal model's constants, immutable after fdsc_dsc_init. */
-typedef struct FdscDscController {
-    FdscRobot robot; /* nominal robot (the person removed) */
-    FdscDscGains gains;
-    FdscFuzzyChannel channels[4];
-    int use_fuzzy;
-    int nominal_model;
-    double F_max;
-    double tau_max;
-    double M0[4][4];                      /* reduced model: constant mass matrix [kg, kg.m2] */
-    double D0[4];                         /* reduced model: gravity [N] */
-    double P[FDSC_MODEL_PARAMETER_COUNT]; /* exact model: parameter vector, person entries 0 */
-    int control_law;                      /* FDSC_LAW_PAPER or FDSC_LAW_OBSERVER */
-    double bandwidth[4];                  /* observer DSC: L per channel (legs 1..3, yaw) [1/s] */
-} FdscDscController;
-
 /* The slave's initialize_model: PlatformParameters of the robot fields (fdsc_robot_validate), DSCGains,
  * channels_from_values(coefficients, delta_l, delta_gamma), ObserverGains (whatever the law:
  * "observer_bandwidth_l must be > 0 1/s, got 0.0"), then make_controller's checks ("control_law must be 0
@@ -110,37 +74,8 @@ typedef struct FdscDscController {
 int fdsc_dsc_init(FdscDscController *controller, const FdscDscParameters *parameters, char *message,
                   size_t message_size);
 
-/* The filter state, plain data (an FMU state is a memcpy of it). initialized = 0 after reset: the next
- * evaluation starts the filter at x2d = xbar2. The observer DSC adds its observer (unused by the paper
- * law): observer = 0 until its first evaluation sets z = L M_hat dq (d_hat = 0); z_base and z_rate are the
- * update that the last evaluation prepared and fdsc_dsc_advance commits (z = z_base + dt z_rate). */
-typedef struct FdscDscState {
-    int initialized;
-    double x2d[4];   /* filter state [m/s, rad/s] */
-    double xbar2[4]; /* virtual control of the last evaluation [m/s, rad/s] */
-    int observer;     /* observer DSC: z, z_base, z_rate hold values (Python: _z is not None) */
-    double z[4];      /* observer state [N, N, N, N.m] */
-    double z_base[4]; /* z back-calculated from the clipped estimate [N, N, N, N.m] */
-    double z_rate[4]; /* dz/dt = L (u - h_hat - D_hat - d_hat) [N/s, N.m/s] */
-} FdscDscState;
-
 /* DSCController.reset (and ObserverDSCController.reset): forget filter and observer (all zero). */
 void fdsc_dsc_reset(FdscDscState *state);
-
-/* ControlOutput: one evaluation of the law. */
-typedef struct FdscDscOutput {
-    double u_unsaturated[4]; /* command before saturation [N, N, N, N.m] */
-    double u[4];             /* command clipped to +-F_max (legs), +-tau_max (yaw) [N, N, N, N.m] */
-    double e1[4];            /* q - q_ref [m, m, m, rad] */
-    double e2[4];            /* dq - x2d [m/s, rad/s] */
-    double F_ff[4];          /* fuzzy feed-forward (zeros when use_fuzzy is off) [N, N.m] */
-    double xbar2[4];         /* virtual control dq_ref - k1 e1 [m/s, rad/s] */
-    double x2d[4];           /* filter state used by this evaluation [m/s, rad/s] */
-    double dx2d[4];          /* filter derivative (xbar2 - x2d)/tau [m/s^2, rad/s^2] */
-    int saturated[4];        /* 1 where the command was clipped (u != u_unsaturated) */
-    double s[4];             /* observer DSC: surface dq - xbar2 [m/s, rad/s] (zeros for the paper law) */
-    double d_hat[4];         /* observer DSC: load estimate after clipping [N, N.m] (zeros: paper law) */
-} FdscDscOutput;
 
 /* controller.evaluate(q_ref, dq_ref, q, dq) for the controller's law: fdsc_dsc_paper_evaluate or
  * fdsc_observer_dsc_evaluate (observer_dsc.h). */
@@ -156,14 +91,6 @@ int fdsc_dsc_evaluate(const FdscDscController *controller, FdscDscState *state, 
 int fdsc_dsc_paper_evaluate(const FdscDscController *controller, FdscDscState *state, const double q_ref[4],
                             const double dq_ref[4], const double q[4], const double dq[4], FdscDscOutput *out,
                             char *message, size_t message_size);
-
-/* dsc._vector4's finiteness check: "q[3] must be finite, got inf". */
-int fdsc_dsc_check_vector(const char *name, const double v[4], char *message, size_t message_size);
-
-/* DSCController._nominal(q, dq): the nominal M_hat (full 4x4), h_hat = C dq and D_hat at the measured state
- * (the reduced model's constants, or the exact robot model, which fails for legs that describe no pose). */
-int fdsc_dsc_nominal(const FdscDscController *controller, const double q[4], const double dq[4],
-                     double M[4][4], double h[4], double D[4], char *message, size_t message_size);
 
 /* reference_to_joint_space(robot, pose_ref, dpose_ref): q_ref = (IK legs, gamma), dq_ref = (IK rates,
  * dgamma) from (pz, alpha, beta, gamma) [m, rad] and its rates; fails with "pose_ref[1] must be finite,
@@ -186,16 +113,10 @@ void fdsc_dsc_output_values(const FdscDscOutput *out, double values[16]);
 /* The FMU's FDSC_DSC_OUTPUT_COUNT outputs (the slave's publish): the 16 above, then d_hat1..d_hat4. */
 void fdsc_dsc_output_values_all(const FdscDscOutput *out, double values[FDSC_DSC_OUTPUT_COUNT]);
 
-/* controller.advance(dt) for the controller's law: fdsc_dsc_paper_advance or fdsc_observer_dsc_advance. */
+/* controller.advance(dt) for the controller's law: fdsc_dsc_filter_advance (dsc_core.h) or
+ * fdsc_observer_dsc_advance. */
 int fdsc_dsc_advance(const FdscDscController *controller, FdscDscState *state, double dt, char *message,
                      size_t message_size);
-
-/* DSCController.advance(dt): x2d += dt (xbar2 - x2d)/tau (explicit Euler). Fails, state unchanged, with
- * "dt must be finite and > 0 s, got 0.0", "advance called before any evaluate: the filter state x2d is
- * not initialized", or for dt >= 2 tau "communication step dt = 0.2 s is too long for the DSC filter
- * (explicit Euler with tau = 0.09 s is stable only for dt < 2 tau = 0.18 s)". */
-int fdsc_dsc_paper_advance(const FdscDscController *controller, FdscDscState *state, double dt, char *message,
-                           size_t message_size);
 
 /* The slave's step_model after its re-evaluation: advance(dt), and refuse (restoring the state) a filter
  * or observer state that is not finite: "the controller state x2d would be [inf, 0.0, 0.0, 0.0]; the step

@@ -48,8 +48,6 @@ int fdsc_observer_gains_validate(double observer_bandwidth_l, double observer_ba
 int fdsc_observer_dsc_evaluate(const FdscDscController *controller, FdscDscState *state,
                                const double q_ref[4], const double dq_ref[4], const double q[4],
                                const double dq[4], FdscDscOutput *out, char *message, size_t message_size) {
-    const double k1 = controller->gains.k1;
-    const double tau = controller->gains.tau;
     const double k2_eff = fdsc_dsc_k2_effective(&controller->gains);
     const double *bandwidth = controller->bandwidth;
     const double limits[4] = {controller->F_max, controller->F_max, controller->F_max, controller->tau_max};
@@ -63,29 +61,8 @@ int fdsc_observer_dsc_evaluate(const FdscDscController *controller, FdscDscState
     double bracket[4];
     double m_term[4];
     int i;
-    if (fdsc_dsc_check_vector("q_ref", q_ref, message, message_size) != 0
-        || fdsc_dsc_check_vector("dq_ref", dq_ref, message, message_size) != 0
-        || fdsc_dsc_check_vector("q", q, message, message_size) != 0
-        || fdsc_dsc_check_vector("dq", dq, message, message_size) != 0) {
+    if (fdsc_dsc_surfaces(controller, state, q_ref, dq_ref, q, dq, &result, message, message_size) != 0) {
         return 1;
-    }
-    for (i = 0; i < 4; i++) {
-        result.e1[i] = q[i] - q_ref[i];
-    }
-    for (i = 0; i < 4; i++) {
-        result.xbar2[i] = dq_ref[i] - k1 * result.e1[i];
-    }
-    if (!state->initialized) {
-        memcpy(state->x2d, result.xbar2, sizeof state->x2d);
-        state->initialized = 1;
-    }
-    memcpy(result.x2d, state->x2d, sizeof result.x2d);
-    memcpy(state->xbar2, result.xbar2, sizeof state->xbar2);
-    for (i = 0; i < 4; i++) {
-        result.dx2d[i] = (result.xbar2[i] - result.x2d[i]) / tau;
-    }
-    for (i = 0; i < 4; i++) {
-        result.e2[i] = dq[i] - result.x2d[i];
     }
     for (i = 0; i < 4; i++) {
         result.s[i] = dq[i] - result.xbar2[i];
@@ -153,7 +130,7 @@ int fdsc_observer_dsc_advance(const FdscDscController *controller, FdscDscState 
             message, message_size,
             "advance called before any evaluate: the observer state z is not initialized");
     }
-    if (fdsc_dsc_paper_advance(controller, state, dt, message, message_size) != 0) {
+    if (fdsc_dsc_filter_advance(controller, state, dt, message, message_size) != 0) {
         return 1;
     }
     for (i = 0; i < 4; i++) {

@@ -8,7 +8,7 @@
  *     u  = h_hat + D_hat + M_hat [dx2d - (k2 + rho^2/(2 eps)) s] + d_hat,  then saturated
  *     dz/dt = L (u_applied - h_hat - D_hat - d_hat)
  *
- * The law shares the DSC controller and state of dsc.h (FdscDscController with control_law =
+ * The law shares the DSC controller and state of dsc_core.h (FdscDscController with control_law =
  * FDSC_LAW_OBSERVER, FdscDscState with its observer part, FdscDscOutput with s and d_hat): build it with
  * fdsc_dsc_init, and fdsc_dsc_evaluate / fdsc_dsc_advance / fdsc_dsc_step call the functions below. The
  * evaluation changes no committed state except on the first call after reset (x2d = xbar2, z = L M_hat dq);
@@ -21,7 +21,7 @@
 
 #include <stddef.h>
 
-#include "dsc.h"
+#include "dsc_core.h"
 
 /* ObserverGains defaults: observer_bandwidth_l = observer_bandwidth_gamma = 40 [1/s]. */
 #define FDSC_OBSERVER_BANDWIDTH_DEFAULT 40.0
@@ -44,7 +44,7 @@ int fdsc_observer_dsc_evaluate(const FdscDscController *controller, FdscDscState
  * bandwidth ("communication step dt = 0.05 s is too long for the disturbance observer (explicit Euler with
  * observer_bandwidth_l = 40.0 1/s is stable only for dt < 2/observer_bandwidth_l = 0.05 s)"), an
  * initialized filter without observer ("advance called before any evaluate: the observer state z is not
- * initialized"), then advances the filter as fdsc_dsc_paper_advance (with its refusals) and commits
+ * initialized"), then advances the filter as fdsc_dsc_filter_advance (with its refusals) and commits
  * z = z_base + dt z_rate. */
 int fdsc_observer_dsc_advance(const FdscDscController *controller, FdscDscState *state, double dt,
                               char *message, size_t message_size);
