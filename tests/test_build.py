@@ -12,7 +12,7 @@ import pytest
 
 from cosim.build import RECIPES, ROOT, bundled_modules, runtime_modules
 
-DEVELOPMENT_FILES = ("generate_dynamics.py", "reference_result.py")
+DEVELOPMENT_FILES = ("generate_dynamics.py", "generate_parameters.py", "reference_result.py")
 """Modules of the FMU packages that only the repository uses."""
 
 

@@ -108,15 +108,7 @@ static void pack_robot(const FdscRobot *p, double P[FDSC_MODEL_PARAMETER_COUNT])
     for (i = 0; i < FDSC_MODEL_PARAMETER_COUNT; i++) {
         P[i] = 0.0;
     }
-    P[FDSC_PARAM_A] = p->a;
-    P[FDSC_PARAM_M_P] = p->m_p;
-    P[FDSC_PARAM_M_2] = p->m_2;
-    P[FDSC_PARAM_M_DC] = p->m_dc;
-    P[FDSC_PARAM_I_PX] = p->I_px;
-    P[FDSC_PARAM_I_PY] = p->I_py;
-    P[FDSC_PARAM_I_PZ] = p->I_pz;
-    P[FDSC_PARAM_I_GAMMA0] = p->I_gamma0;
-    P[FDSC_PARAM_G] = p->g;
+    fdsc_robot_pack(p, P);
 }
 
 int fdsc_dsc_init(FdscDscController *controller, const FdscDscParameters *parameters, char *message,

@@ -7,28 +7,21 @@
 
 #include "fdsc_message.h"
 
-static const char *const NAMES[FDSC_ROBOT_FIELDS] = {"a",    "l0",   "l_min", "l_max", "m_p",      "m_2",
-                                                     "m_dc", "I_px", "I_py",  "I_pz",  "I_gamma0", "g"};
-static const char *const UNITS[FDSC_ROBOT_FIELDS] = {"m",  "m",     "m",     "m",     "kg",    "kg",
-                                                     "kg", "kg.m2", "kg.m2", "kg.m2", "kg.m2", "m/s2"};
+/* The first FDSC_ROBOT_FIELDS entries of PlatformParameters' tables are the robot's (ROBOT_FIELDS order). */
+static const char *const NAMES[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLATFORM_PARAMETER_NAMES;
+static const char *const UNITS[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLATFORM_PARAMETER_UNITS;
+static const double PLATFORM_DEFAULTS[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLATFORM_PARAMETER_DEFAULTS;
+static const size_t OFFSETS[FDSC_ROBOT_FIELDS] = FDSC_ROBOT_OFFSETS;
 
 /* Indices of the robot fields among PlatformParameters' _POSITIVE and _NON_NEGATIVE lists, in their order. */
-static const int POSITIVE[] = {0, 4, 5, 7, 8, 9, 10, 3}; /* a, m_p, m_2, I_px, I_py, I_pz, I_gamma0, l_max */
-static const int NON_NEGATIVE[] = {6, 11, 2, 1};         /* m_dc, g, l_min, l0 */
+static const int POSITIVE[] = FDSC_ROBOT_POSITIVE;
+static const int NON_NEGATIVE[] = FDSC_ROBOT_NON_NEGATIVE;
 
 void fdsc_robot_defaults(FdscRobot *robot) {
-    robot->a = 0.5;
-    robot->l0 = 0.5;
-    robot->l_min = 0.25;
-    robot->l_max = 0.75;
-    robot->m_p = 30.0;
-    robot->m_2 = 10.0;
-    robot->m_dc = 3.0;
-    robot->I_px = 3.6;
-    robot->I_py = 3.6;
-    robot->I_pz = 7.2;
-    robot->I_gamma0 = 50.0;
-    robot->g = 9.8;
+    int i;
+    for (i = 0; i < FDSC_ROBOT_FIELDS; i++) {
+        *fdsc_robot_field(robot, i) = PLATFORM_DEFAULTS[i];
+    }
 }
 
 const char *fdsc_robot_field_name(int index) {
@@ -36,34 +29,7 @@ const char *fdsc_robot_field_name(int index) {
 }
 
 double *fdsc_robot_field(FdscRobot *robot, int index) {
-    switch (index) {
-    case 0:
-        return &robot->a;
-    case 1:
-        return &robot->l0;
-    case 2:
-        return &robot->l_min;
-    case 3:
-        return &robot->l_max;
-    case 4:
-        return &robot->m_p;
-    case 5:
-        return &robot->m_2;
-    case 6:
-        return &robot->m_dc;
-    case 7:
-        return &robot->I_px;
-    case 8:
-        return &robot->I_py;
-    case 9:
-        return &robot->I_pz;
-    case 10:
-        return &robot->I_gamma0;
-    case 11:
-        return &robot->g;
-    default:
-        return NULL;
-    }
+    return index >= 0 && index < FDSC_ROBOT_FIELDS ? (double *)((char *)robot + OFFSETS[index]) : NULL;
 }
 
 int fdsc_robot_validate(const FdscRobot *robot, char *message, size_t message_size) {

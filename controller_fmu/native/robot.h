@@ -10,23 +10,10 @@
 
 #include <stddef.h>
 
-/* The twelve robot fields, in the order of ROBOT_FIELDS (also their order among the FMUs' parameters). */
-typedef struct FdscRobot {
-    double a;        /* inradius of the joint triangle [m] */
-    double l0;       /* piston length at home [m] */
-    double l_min;    /* lower stroke limit [m] */
-    double l_max;    /* upper stroke limit [m] */
-    double m_p;      /* mobile panel [kg] */
-    double m_2;      /* moving piston [kg] */
-    double m_dc;     /* motor, kinetic energy only [kg] */
-    double I_px;     /* panel inertia about x [kg.m2] */
-    double I_py;     /* panel inertia about y [kg.m2] */
-    double I_pz;     /* panel inertia about z [kg.m2] */
-    double I_gamma0; /* turntable, cylinders, pistons and motors about OZ [kg.m2] */
-    double g;        /* gravity [m/s2] */
-} FdscRobot;
+#include "platform_parameters.h"
 
-#define FDSC_ROBOT_FIELDS 12
+/* FdscRobot (the twelve robot fields in ROBOT_FIELDS order) and FDSC_ROBOT_FIELDS are generated from
+ * PlatformParameters into platform_parameters.h (fmu_support/native/common). */
 
 /* The PlatformParameters defaults of the twelve fields. */
 void fdsc_robot_defaults(FdscRobot *robot);

@@ -31,70 +31,17 @@ static double py_min(double a, double b) { return b < a ? b : a; }
 
 /* ------------------------------------------------------------------ parameters (parameters.py) */
 
-static const char *const PARAMETER_NAMES[FDSC_PLATFORM_PARAMETER_COUNT] = {
-    "a",
-    "l0",
-    "l_min",
-    "l_max",
-    "m_p",
-    "m_2",
-    "m_dc",
-    "I_px",
-    "I_py",
-    "I_pz",
-    "I_gamma0",
-    "g",
-    "m_h",
-    "x_h",
-    "y_h",
-    "h_h",
-    "I_hx",
-    "I_hy",
-    "I_hz",
-    "weight_amplitude",
-    "weight_frequency",
-    "F_max",
-    "tau_max",
-    "k_stop",
-    "c_stop",
-};
-
-static const char *const PARAMETER_UNITS[FDSC_PLATFORM_PARAMETER_COUNT] = {
-    "m", "m", "m", "m",     "kg",    "kg",    "kg", "kg.m2", "kg.m2", "kg.m2", "kg.m2", "m/s2",  "kg",
-    "m", "m", "m", "kg.m2", "kg.m2", "kg.m2", "N",  "Hz",    "N",     "N.m",   "N/m",   "N.s/m",
-};
-
-static const size_t PARAMETER_OFFSETS[FDSC_PLATFORM_PARAMETER_COUNT] = {
-    offsetof(FdscPlatformParameters, a),
-    offsetof(FdscPlatformParameters, l0),
-    offsetof(FdscPlatformParameters, l_min),
-    offsetof(FdscPlatformParameters, l_max),
-    offsetof(FdscPlatformParameters, m_p),
-    offsetof(FdscPlatformParameters, m_2),
-    offsetof(FdscPlatformParameters, m_dc),
-    offsetof(FdscPlatformParameters, I_px),
-    offsetof(FdscPlatformParameters, I_py),
-    offsetof(FdscPlatformParameters, I_pz),
-    offsetof(FdscPlatformParameters, I_gamma0),
-    offsetof(FdscPlatformParameters, g),
-    offsetof(FdscPlatformParameters, m_h),
-    offsetof(FdscPlatformParameters, x_h),
-    offsetof(FdscPlatformParameters, y_h),
-    offsetof(FdscPlatformParameters, h_h),
-    offsetof(FdscPlatformParameters, I_hx),
-    offsetof(FdscPlatformParameters, I_hy),
-    offsetof(FdscPlatformParameters, I_hz),
-    offsetof(FdscPlatformParameters, weight_amplitude),
-    offsetof(FdscPlatformParameters, weight_frequency),
-    offsetof(FdscPlatformParameters, F_max),
-    offsetof(FdscPlatformParameters, tau_max),
-    offsetof(FdscPlatformParameters, k_stop),
-    offsetof(FdscPlatformParameters, c_stop),
-};
+static const char *const PARAMETER_NAMES[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLATFORM_PARAMETER_NAMES;
+static const char *const PARAMETER_UNITS[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLATFORM_PARAMETER_UNITS;
+static const size_t PARAMETER_OFFSETS[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLATFORM_PARAMETER_OFFSETS;
 
 /* parameters._POSITIVE and _NON_NEGATIVE, as indices, in their order */
-static const int POSITIVE[] = {0, 4, 5, 7, 8, 9, 10, 21, 22, 23, 3};
-static const int NON_NEGATIVE[] = {6, 11, 12, 16, 17, 18, 24, 19, 20, 2, 1};
+static const int POSITIVE[] = FDSC_PLATFORM_POSITIVE;
+static const int NON_NEGATIVE[] = FDSC_PLATFORM_NON_NEGATIVE;
+
+/* the packed vector of dynamics_generated.h has the generated header's length */
+typedef char fdsc_packed_parameter_count_check[FDSC_PACKED_PARAMETER_COUNT == FDSC_MODEL_PARAMETER_COUNT ? 1
+                                                                                                     : -1];
 
 const char *fdsc_platform_parameter_name(int index) {
     return index >= 0 && index < FDSC_PLATFORM_PARAMETER_COUNT ? PARAMETER_NAMES[index] : NULL;
@@ -112,31 +59,8 @@ static double parameter_value(const FdscPlatformParameters *params, int index) {
 }
 
 void fdsc_platform_parameters_default(FdscPlatformParameters *p) {
-    p->a = 0.5;
-    p->l0 = 0.5;
-    p->l_min = 0.25;
-    p->l_max = 0.75;
-    p->m_p = 30.0;
-    p->m_2 = 10.0;
-    p->m_dc = 3.0;
-    p->I_px = 3.6;
-    p->I_py = 3.6;
-    p->I_pz = 7.2;
-    p->I_gamma0 = 50.0;
-    p->g = 9.8;
-    p->m_h = 900.0 / 9.8; /* PERSON_WEIGHT_DEFAULT / G_DEFAULT */
-    p->x_h = 0.0;
-    p->y_h = 0.0;
-    p->h_h = 0.4;
-    p->I_hx = 8.0;
-    p->I_hy = 8.0;
-    p->I_hz = 3.0;
-    p->weight_amplitude = 0.0;
-    p->weight_frequency = 0.5;
-    p->F_max = 2000.0;
-    p->tau_max = 300.0;
-    p->k_stop = 1.0e6;
-    p->c_stop = 1.0e4;
+    static const FdscPlatformParameters DEFAULTS = FDSC_PLATFORM_PARAMETER_DEFAULTS;
+    *p = DEFAULTS;
 }
 
 /* parameters.validate_parameters */
@@ -196,22 +120,7 @@ int fdsc_platform_parameters_validate(const FdscPlatformParameters *p, char *mes
 
 /* dynamics.pack_parameters: P in PARAMETER_ORDER */
 void fdsc_platform_pack_parameters(const FdscPlatformParameters *p, double P[FDSC_MODEL_PARAMETER_COUNT]) {
-    P[FDSC_PARAM_A] = p->a;
-    P[FDSC_PARAM_M_P] = p->m_p;
-    P[FDSC_PARAM_M_2] = p->m_2;
-    P[FDSC_PARAM_M_DC] = p->m_dc;
-    P[FDSC_PARAM_I_PX] = p->I_px;
-    P[FDSC_PARAM_I_PY] = p->I_py;
-    P[FDSC_PARAM_I_PZ] = p->I_pz;
-    P[FDSC_PARAM_I_GAMMA0] = p->I_gamma0;
-    P[FDSC_PARAM_G] = p->g;
-    P[FDSC_PARAM_M_H] = p->m_h;
-    P[FDSC_PARAM_X_H] = p->x_h;
-    P[FDSC_PARAM_Y_H] = p->y_h;
-    P[FDSC_PARAM_H_H] = p->h_h;
-    P[FDSC_PARAM_I_HX] = p->I_hx;
-    P[FDSC_PARAM_I_HY] = p->I_hy;
-    P[FDSC_PARAM_I_HZ] = p->I_hz;
+    fdsc_platform_pack(p, P);
 }
 
 /* ------------------------------------------------------------------ integrator settings (platform.py) */

@@ -42,42 +42,15 @@
 
 #include "dynamics_generated.h"
 #include "noise.h"
+#include "platform_parameters.h"
 
 #define FDSC_PLATFORM_MESSAGE_SIZE 512
 
 /* ---------------------------------------------------------------- parameters */
 
-/* Geometry, masses, inertias, person and actuator limits [SI units]: the fields of
- * plant_fmu.parameters.PlatformParameters, same names, same order (the FMU's parameter order). */
-typedef struct {
-    double a;                /* inradius of the joint triangle [m] */
-    double l0;               /* piston length at home [m] */
-    double l_min;            /* lower stroke limit [m] */
-    double l_max;            /* upper stroke limit [m] */
-    double m_p;              /* mobile panel [kg] */
-    double m_2;              /* moving piston [kg] */
-    double m_dc;             /* motor, kinetic energy only [kg] */
-    double I_px;             /* panel inertia about x [kg*m^2] */
-    double I_py;             /* panel inertia about y [kg*m^2] */
-    double I_pz;             /* panel inertia about z [kg*m^2] */
-    double I_gamma0;         /* turntable, cylinders, pistons and motors about OZ [kg*m^2] */
-    double g;                /* gravity [m/s^2] */
-    double m_h;              /* person mass [kg] */
-    double x_h;              /* person CoM in panel axes, x [m] */
-    double y_h;              /* person CoM in panel axes, y [m] */
-    double h_h;              /* person CoM height above the panel centre [m] */
-    double I_hx;             /* person inertia about its CoM, x [kg*m^2] */
-    double I_hy;             /* person inertia about its CoM, y [kg*m^2] */
-    double I_hz;             /* person inertia about its CoM, z [kg*m^2] */
-    double weight_amplitude; /* amplitude of the person's weight variation [N] */
-    double weight_frequency; /* frequency of the person's weight variation [Hz] */
-    double F_max;            /* per-piston force limit [N] */
-    double tau_max;          /* yaw torque limit [N*m] */
-    double k_stop;           /* end-stop stiffness [N/m] */
-    double c_stop;           /* end-stop damping [N*s/m] */
-} FdscPlatformParameters;
-
-#define FDSC_PLATFORM_PARAMETER_COUNT 25
+/* FdscPlatformParameters (the fields of plant_fmu.parameters.PlatformParameters, same names, same order:
+ * the FMU's parameter order) and FDSC_PLATFORM_PARAMETER_COUNT are generated into platform_parameters.h
+ * (fmu_support/native/common). */
 
 /* The defaults of PlatformParameters() (m_h = 900.0 / 9.8). */
 void fdsc_platform_parameters_default(FdscPlatformParameters *params);
