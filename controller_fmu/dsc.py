@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
+from fmu_support.checks import check_finite_fields, check_signs
 from plant_fmu.kinematics import inverse_kinematics, inverse_rates
 from plant_fmu.parameters import PlatformParameters
 from plant_fmu.reduced_model import reduced_gravity, reduced_mass_matrix
@@ -44,16 +45,8 @@ class DSCGains:
     eps: float = 0.5
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not is_finite_number(value):
-                raise ValueError(f"{f.name} must be a finite number, got {value!r}")
-        for name in ("k1", "tau", "eps"):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"{name} must be > 0 {_GAIN_UNITS[name]}, got {getattr(self, name)!r}")
-        for name in ("k2", "rho"):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f"{name} must be >= 0 {_GAIN_UNITS[name]}, got {getattr(self, name)!r}")
+        check_finite_fields(self)
+        check_signs(self, ("k1", "tau", "eps"), ("k2", "rho"), _GAIN_UNITS)
 
     @property
     def k2_effective(self) -> float:

@@ -14,7 +14,9 @@ Plain Python (runs inside the FMU, no numpy).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+
+from fmu_support.checks import check_finite_fields, is_finite_number, require_finite_number
 
 DELTA_L_DEFAULT = 0.01
 """Membership breakpoint of the leg channels F1..F3 [m] (MODEL.md section 6, proposed)."""
@@ -24,11 +26,6 @@ DELTA_GAMMA_DEFAULT = 0.02
 
 RULE_LABELS: tuple[str, ...] = ("N", "Z", "P")
 """Labels of the three rules, in the order of :func:`memberships`."""
-
-
-def is_finite_number(value: object) -> bool:
-    """True for a finite int or float (bool excluded)."""
-    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
 
 
 @dataclass(frozen=True)
@@ -44,10 +41,7 @@ class FuzzyChannel:
     P_slope: float
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not is_finite_number(value):
-                raise ValueError(f"{f.name} must be a finite number, got {value!r}")
+        check_finite_fields(self)
         if self.delta <= 0.0:
             raise ValueError(f"delta must be > 0, got {self.delta!r}")
 
@@ -171,8 +165,7 @@ def channels_from_values(
             for kind in ("offset", "slope"):
                 name = parameter_name(i, label, kind)
                 value = values.get(name, defaults[name])
-                if not is_finite_number(value):
-                    raise ValueError(f"{name} must be a finite number, got {value!r}")
+                require_finite_number(name, value)
                 coefficients.append(float(value))
         delta = delta_l if i <= 3 else delta_gamma
         name = "delta_l" if i <= 3 else "delta_gamma"

@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
+from fmu_support.checks import require_finite_number
 from plant_fmu.parameters import PlatformParameters
 
 from .dsc import NOMINAL_REDUCED, ControlOutput, DSCController, DSCGains, Vector4, _vector4
@@ -48,8 +49,7 @@ class ObserverGains:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not is_finite_number(value):
-                raise ValueError(f"{f.name} must be a finite number, got {value!r}")
+            require_finite_number(f.name, value)
             if value <= 0.0:
                 raise ValueError(f"{f.name} must be > 0 {_OBSERVER_UNITS[f.name]}, got {value!r}")
 

@@ -11,9 +11,10 @@ import bisect
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 from fmu_support import table as shared_table
+from fmu_support.checks import check_finite_fields, check_signs, is_finite_number
 from fmu_support.table import (  # noqa: F401 (the shared reader's names, as the reference's)
     MAX_LINE_LENGTH,
     MAX_TABLE_BYTES,
@@ -62,11 +63,6 @@ _UNITS = {
 }
 
 
-def is_finite_number(value: object) -> bool:
-    """True for a finite int or float (bool excluded)."""
-    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
-
-
 @dataclass(frozen=True)
 class ReferenceSettings:
     """Profile choice, amplitudes [m, rad], frequencies [Hz], ramp time t_r [s], step timing [s], table file."""
@@ -92,18 +88,9 @@ class ReferenceSettings:
             PROFILE_TABLE,
         ):
             raise ValueError(f"profile must be 0 (sinusoids), 1 (steps) or 2 (table), got {self.profile!r}")
-        for f in fields(self):
-            if f.name in ("profile", "table_file"):
-                continue
-            value = getattr(self, f.name)
-            if not is_finite_number(value):
-                raise ValueError(f"{f.name} must be a finite number, got {value!r}")
-        for name in _NUMBER_FIELDS_NON_NEGATIVE:
-            if getattr(self, name) < 0.0:
-                raise ValueError(f"{name} must be >= 0 {_UNITS[name]}, got {getattr(self, name)!r}")
-        for name in ("step_period", "step_transition"):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"{name} must be > 0 s, got {getattr(self, name)!r}")
+        check_finite_fields(self, skip=("profile", "table_file"))
+        check_signs(self, (), _NUMBER_FIELDS_NON_NEGATIVE, _UNITS)
+        check_signs(self, ("step_period", "step_transition"), (), _UNITS)
         if self.step_transition > self.step_period:
             raise ValueError(
                 f"step_transition must be <= step_period = {self.step_period!r} s, "

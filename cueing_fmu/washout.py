@@ -28,8 +28,9 @@ All filters are state space, discretized exactly for inputs held over each commu
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
+from fmu_support.checks import check_finite_fields, check_signs
 from plant_fmu.kinematics import inverse_kinematics
 
 from .linear import Matrix, discretize, mat_vec
@@ -95,22 +96,8 @@ class CueingSettings:
             or not (1 <= self.mpc_iterations <= 1000)
         ):
             raise ValueError(f"mpc_iterations must be an integer in [1, 1000], got {self.mpc_iterations!r}")
-        for f in fields(self):
-            if f.name in ("algorithm", "mpc_iterations", "use_preview"):
-                continue
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"{f.name} must be a finite number, got {value!r}")
-        for name in _POSITIVE:
-            if getattr(self, name) <= 0.0:
-                raise ValueError(
-                    f"{name} must be > 0 {UNITS[name]}, got {getattr(self, name)!r}".replace("  ", " ")
-                )
-        for name in _NON_NEGATIVE:
-            if getattr(self, name) < 0.0:
-                raise ValueError(
-                    f"{name} must be >= 0 {UNITS[name]}, got {getattr(self, name)!r}".replace("  ", " ")
-                )
+        check_finite_fields(self, skip=("algorithm", "mpc_iterations", "use_preview"))
+        check_signs(self, _POSITIVE, _NON_NEGATIVE, UNITS)
         if self.l_min >= self.l_max:
             raise ValueError(f"l_min must be < l_max, got l_min={self.l_min!r} m, l_max={self.l_max!r} m")
         if not self.l_min < self.l0 < self.l_max:

@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
+
+from fmu_support.checks import check_finite_fields, check_signs
 
 G_STANDARD = 9.81
 """Gravity of the vehicle world [m/s2] (CommonRoad's value)."""
@@ -29,28 +32,9 @@ _STATIC_FRONT_LOAD = 1093.2952 * G_STANDARD * 1.4227171 / (1.1561957 + 1.4227171
 _STATIC_REAR_LOAD = 1093.2952 * G_STANDARD * 1.1561957 / (1.1561957 + 1.4227171)
 
 
-def is_number(value: object) -> bool:
-    """True for an int or float that is not a bool."""
-    return not isinstance(value, bool) and isinstance(value, (int, float))
-
-
-def _check_fields(obj: object, positive: tuple[str, ...], non_negative: tuple[str, ...], units: dict) -> None:
-    for f in fields(obj):  # type: ignore[arg-type]
-        value = getattr(obj, f.name)
-        if f.type in ("int", "str"):
-            continue
-        if not is_number(value) or not math.isfinite(value):
-            raise ValueError(f"{f.name} must be a finite number, got {value!r}")
-    for name in positive:
-        if getattr(obj, name) <= 0.0:
-            raise ValueError(
-                f"{name} must be > 0 {units[name]}, got {getattr(obj, name)!r}".replace("  ", " ")
-            )
-    for name in non_negative:
-        if getattr(obj, name) < 0.0:
-            raise ValueError(
-                f"{name} must be >= 0 {units[name]}, got {getattr(obj, name)!r}".replace("  ", " ")
-            )
+def _check_fields(obj: Any, positive: tuple[str, ...], non_negative: tuple[str, ...], units: dict) -> None:
+    check_finite_fields(obj, skip=[f.name for f in fields(obj) if f.type in ("int", "str")])
+    check_signs(obj, positive, non_negative, units)
 
 
 @dataclass(frozen=True)
