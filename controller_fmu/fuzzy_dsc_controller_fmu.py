@@ -29,14 +29,9 @@ class FuzzyDSCController(Fmi2Slave):
     """Dynamic Surface Control with a Sugeno fuzzy feed-forward for the 4-DOF platform."""
 
     table = CONTROLLER
-    author = CONTROLLER.author
-    description = CONTROLLER.description
-    version = CONTROLLER.version
-    license = CONTROLLER.license
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.declare_table()
         self._fuzzy_names = [v.name for v in FUZZY]
         self._input_vrs = [self._by_name[v.name] for v in CONTROLLER_INPUTS]
         self._output_vrs = [self._by_name[v.name] for v in CONTROLLER_OUTPUTS + LOAD_ESTIMATE]

@@ -27,14 +27,9 @@ class MotionReference(Fmi2Slave):
     """Reference motion of the platform: sinusoids, smoothed steps or a CSV time table."""
 
     table = REFERENCE
-    author = REFERENCE.author
-    description = REFERENCE.description
-    version = REFERENCE.version
-    license = REFERENCE.license
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.declare_table()
         self._output_vrs = [self._by_name[v.name] for v in REFERENCE_OUTPUTS]
         self.settings: ReferenceSettings | None = None
         self.geometry: PlatformParameters | None = None

@@ -17,14 +17,9 @@ class MotionCueing(Fmi2Slave):
     """Washout filters from the vehicle's head signals to the platform's reference pose."""
 
     table = MOTION_CUEING
-    author = MOTION_CUEING.author
-    description = MOTION_CUEING.description
-    version = MOTION_CUEING.version
-    license = MOTION_CUEING.license
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.declare_table()
         self._input_vrs = [self._by_name[v.name] for v in HEAD_INPUTS]
         self._preview_vrs = [self._by_name[v.name] for v in PREVIEW_INPUTS]
         self._output_vrs = [self._by_name[v.name] for v in REAL_OUTPUTS]

@@ -63,7 +63,16 @@ class FdscSlave(Fmi2Slave):
     """Common FMI glue: variable table, mode machine, validation, logging, state and XML extras."""
 
     table: FmuTable | None = None
-    """The model's variable table (fmu_support.variables); :meth:`declare_table` declares it."""
+    """The model's variable table (fmu_support.variables): a subclass that sets it gets the table's author,
+    description, version and license as class attributes (which pythonfmu writes into the
+    modelDescription), and every instance declares its variables (:meth:`declare_table`) on creation."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        table = cls.__dict__.get("table")
+        if table is not None:
+            for attribute in ("author", "description", "version", "license"):
+                setattr(cls, attribute, getattr(table, attribute))
 
     default_experiment = DefaultExperiment(**DEFAULT_EXPERIMENT)
     """The modelDescription's DefaultExperiment (pythonfmu reads this class attribute)."""
@@ -89,6 +98,8 @@ class FdscSlave(Fmi2Slave):
         self._failure = ""
         self.time = 0.0
         self._inputs_changed = True
+        if self.table is not None:
+            self.declare_table()
 
     # ---------------------------------------------------------------- declaration
     def declare(

@@ -19,14 +19,9 @@ class Platform4DOF(Fmi2Slave):
     """4-DOF driving-simulator platform: three vertical pistons on a yaw turntable, with a seated person."""
 
     table = PLATFORM
-    author = PLATFORM.author
-    description = PLATFORM.description
-    version = PLATFORM.version
-    license = PLATFORM.license
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.declare_table()
         self._input_vrs = [self._by_name[v.name] for v in INPUTS[:4]]
         self._output_vrs = [self._by_name[v.name] for v in OUTPUTS]
         self.core: PlatformSimulator | None = None

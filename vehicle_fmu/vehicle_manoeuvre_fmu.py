@@ -19,14 +19,9 @@ class VehicleManoeuvre(Fmi2Slave):
     """A car and its driver running the ISO 3888-1 lane change, a braking, a sine steer or a recorded table."""
 
     table = VEHICLE_MANOEUVRE
-    author = VEHICLE_MANOEUVRE.author
-    description = VEHICLE_MANOEUVRE.description
-    version = VEHICLE_MANOEUVRE.version
-    license = VEHICLE_MANOEUVRE.license
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.declare_table()
         self._output_vrs = [self._by_name[v.name] for v in REAL_OUTPUTS]
         self.core: VehicleManoeuvreCore | None = None
         self._key: tuple | None = None
