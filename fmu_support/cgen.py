@@ -50,11 +50,26 @@ def initializer(name: str, items: Iterable[str], comment: str, width: int = 110)
     return lines
 
 
-def struct(name: str, fields: Sequence[tuple[str, str]], comment: str) -> list[str]:
-    """``typedef struct name { double field; /* comment */ ... } name;`` after its comment."""
+def members(name: str, fields: Sequence[tuple[str, str]], comment: str) -> list[str]:
+    """``#define name double field; /* comment */ ...``: struct members that several structs begin with."""
     width = max(len(field) for field, _ in fields)
+    lines = [c_comment(comment), f"#define {name} \\"]
+    lines += [f"    double {field + ';':<{width + 1}} {c_comment(text)} \\" for field, text in fields]
+    lines[-1] = lines[-1][: -len(" \\")]
+    return lines
+
+
+def struct(name: str, fields: Sequence[tuple[str, str]], comment: str, first: str = "") -> list[str]:
+    """``typedef struct name { [first] double field; /* comment */ ... } name;`` after its comment.
+
+    ``first``: the name of a :func:`members` macro whose members come before ``fields``.
+    """
     lines = [c_comment(comment), f"typedef struct {name} {{"]
-    lines += [f"    double {field + ';':<{width + 1}} {c_comment(text)}" for field, text in fields]
+    if first:
+        lines.append(f"    {first}")
+    if fields:
+        width = max(len(field) for field, _ in fields)
+        lines += [f"    double {field + ';':<{width + 1}} {c_comment(text)}" for field, text in fields]
     lines.append(f"}} {name};")
     return lines
 

@@ -31,8 +31,22 @@ def _defaults() -> dict[str, float]:
     return out
 
 
+def _pack_robot() -> list[str]:
+    robot = [n for n in PARAMETER_ORDER if n in parameters.ROBOT_FIELDS]
+    lines = [
+        cgen.c_comment(
+            "dynamics.pack_parameters' robot entries of P from p (an FdscRobot or FdscPlatformParameters)."
+        ),
+        "#define FDSC_PACK_ROBOT(P, p) \\",
+        "    do { \\",
+    ]
+    lines += [f"        (P)[{PARAMETER_ORDER.index(n)}] = (p)->{n}; \\" for n in robot]
+    return lines + ["    } while (0)"]
+
+
 def _pack(function: str, struct: str, names: list[str], comment: str) -> list[str]:
     lines = [cgen.c_comment(comment), f"static inline void {function}(const {struct} *p, double *P) {{"]
+    lines.append("    FDSC_PACK_ROBOT(P, p);")
     lines += [f"    P[{PARAMETER_ORDER.index(name)}] = p->{name};" for name in names]
     return lines + ["}"]
 
@@ -58,16 +72,21 @@ def header_text() -> str:
         f"#define FDSC_PLATFORM_PARAMETER_COUNT {len(names)}",
         f"#define FDSC_PACKED_PARAMETER_COUNT {len(PARAMETER_ORDER)} /* FDSC_MODEL_PARAMETER_COUNT */",
         "",
-        *cgen.struct(
-            "FdscRobot",
+        *cgen.members(
+            "FDSC_ROBOT_MEMBERS",
             [described(n) for n in robot],
-            "The robot fields (ROBOT_FIELDS), in their order: what the controller and the reference know.",
+            "The robot fields (ROBOT_FIELDS), in their order: the members both structs begin with.",
+        ),
+        "",
+        *cgen.struct(
+            "FdscRobot", [], "What the controller and the reference know of the robot.", "FDSC_ROBOT_MEMBERS"
         ),
         "",
         *cgen.struct(
             "FdscPlatformParameters",
-            [described(n) for n in names],
+            [described(n) for n in names[len(robot) :]],
             "Every field of PlatformParameters, in declaration order (the plant FMU's parameter order).",
+            "FDSC_ROBOT_MEMBERS",
         ),
         "",
         *cgen.initializer(
@@ -117,17 +136,19 @@ def header_text() -> str:
             "The robot fields among _NON_NEGATIVE.",
         ),
         "",
+        *_pack_robot(),
+        "",
         *_pack(
             "fdsc_robot_pack",
             "FdscRobot",
-            [n for n in PARAMETER_ORDER if n in robot],
+            [],
             "dynamics.pack_parameters: the robot's entries of P (PARAMETER_ORDER); the person's are not set.",
         ),
         "",
         *_pack(
             "fdsc_platform_pack",
             "FdscPlatformParameters",
-            list(PARAMETER_ORDER),
+            [n for n in PARAMETER_ORDER if n not in parameters.ROBOT_FIELDS],
             "dynamics.pack_parameters: P[FDSC_PACKED_PARAMETER_COUNT] in PARAMETER_ORDER.",
         ),
     ]

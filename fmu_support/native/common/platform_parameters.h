@@ -10,36 +10,29 @@
 #define FDSC_PLATFORM_PARAMETER_COUNT 25
 #define FDSC_PACKED_PARAMETER_COUNT 16 /* FDSC_MODEL_PARAMETER_COUNT */
 
-/* The robot fields (ROBOT_FIELDS), in their order: what the controller and the reference know. */
-typedef struct FdscRobot {
-    double a;        /* Inradius of the equilateral joint triangle (circumradius 2a) [m] */
-    double l0;       /* Piston length at the home pose [m] */
-    double l_min;    /* Lower stroke limit of each piston [m] */
-    double l_max;    /* Upper stroke limit of each piston [m] */
-    double m_p;      /* Mass of the mobile panel [kg] */
-    double m_2;      /* Mass of one moving piston [kg] */
-    double m_dc;     /* Motor mass reflected to one piston (kinetic energy only, not lifted) [kg] */
-    double I_px;     /* Panel moment of inertia about its x axis [kg.m2] */
-    double I_py;     /* Panel moment of inertia about its y axis [kg.m2] */
-    double I_pz;     /* Panel moment of inertia about its z axis [kg.m2] */
-    double I_gamma0; /* Turntable, cylinders, pistons and motors moment of inertia about OZ [kg.m2] */
+/* The robot fields (ROBOT_FIELDS), in their order: the members both structs begin with. */
+#define FDSC_ROBOT_MEMBERS \
+    double a;        /* Inradius of the equilateral joint triangle (circumradius 2a) [m] */ \
+    double l0;       /* Piston length at the home pose [m] */ \
+    double l_min;    /* Lower stroke limit of each piston [m] */ \
+    double l_max;    /* Upper stroke limit of each piston [m] */ \
+    double m_p;      /* Mass of the mobile panel [kg] */ \
+    double m_2;      /* Mass of one moving piston [kg] */ \
+    double m_dc;     /* Motor mass reflected to one piston (kinetic energy only, not lifted) [kg] */ \
+    double I_px;     /* Panel moment of inertia about its x axis [kg.m2] */ \
+    double I_py;     /* Panel moment of inertia about its y axis [kg.m2] */ \
+    double I_pz;     /* Panel moment of inertia about its z axis [kg.m2] */ \
+    double I_gamma0; /* Turntable, cylinders, pistons and motors moment of inertia about OZ [kg.m2] */ \
     double g;        /* Gravitational acceleration [m/s2] */
+
+/* What the controller and the reference know of the robot. */
+typedef struct FdscRobot {
+    FDSC_ROBOT_MEMBERS
 } FdscRobot;
 
 /* Every field of PlatformParameters, in declaration order (the plant FMU's parameter order). */
 typedef struct FdscPlatformParameters {
-    double a;                /* Inradius of the equilateral joint triangle (circumradius 2a) [m] */
-    double l0;               /* Piston length at the home pose [m] */
-    double l_min;            /* Lower stroke limit of each piston [m] */
-    double l_max;            /* Upper stroke limit of each piston [m] */
-    double m_p;              /* Mass of the mobile panel [kg] */
-    double m_2;              /* Mass of one moving piston [kg] */
-    double m_dc;             /* Motor mass reflected to one piston (kinetic energy only, not lifted) [kg] */
-    double I_px;             /* Panel moment of inertia about its x axis [kg.m2] */
-    double I_py;             /* Panel moment of inertia about its y axis [kg.m2] */
-    double I_pz;             /* Panel moment of inertia about its z axis [kg.m2] */
-    double I_gamma0;         /* Turntable, cylinders, pistons and motors moment of inertia about OZ [kg.m2] */
-    double g;                /* Gravitational acceleration [m/s2] */
+    FDSC_ROBOT_MEMBERS
     double m_h;              /* Mass of the seated person (0 = empty platform) [kg] */
     double x_h;              /* Person centre of mass, x in panel axes [m] */
     double y_h;              /* Person centre of mass, y in panel axes [m] */
@@ -110,30 +103,28 @@ typedef struct FdscPlatformParameters {
 #define FDSC_ROBOT_NON_NEGATIVE \
     {6, 11, 2, 1}
 
+/* dynamics.pack_parameters' robot entries of P from p (an FdscRobot or FdscPlatformParameters). */
+#define FDSC_PACK_ROBOT(P, p) \
+    do { \
+        (P)[0] = (p)->a; \
+        (P)[1] = (p)->m_p; \
+        (P)[2] = (p)->m_2; \
+        (P)[3] = (p)->m_dc; \
+        (P)[4] = (p)->I_px; \
+        (P)[5] = (p)->I_py; \
+        (P)[6] = (p)->I_pz; \
+        (P)[7] = (p)->I_gamma0; \
+        (P)[8] = (p)->g; \
+    } while (0)
+
 /* dynamics.pack_parameters: the robot's entries of P (PARAMETER_ORDER); the person's are not set. */
 static inline void fdsc_robot_pack(const FdscRobot *p, double *P) {
-    P[0] = p->a;
-    P[1] = p->m_p;
-    P[2] = p->m_2;
-    P[3] = p->m_dc;
-    P[4] = p->I_px;
-    P[5] = p->I_py;
-    P[6] = p->I_pz;
-    P[7] = p->I_gamma0;
-    P[8] = p->g;
+    FDSC_PACK_ROBOT(P, p);
 }
 
 /* dynamics.pack_parameters: P[FDSC_PACKED_PARAMETER_COUNT] in PARAMETER_ORDER. */
 static inline void fdsc_platform_pack(const FdscPlatformParameters *p, double *P) {
-    P[0] = p->a;
-    P[1] = p->m_p;
-    P[2] = p->m_2;
-    P[3] = p->m_dc;
-    P[4] = p->I_px;
-    P[5] = p->I_py;
-    P[6] = p->I_pz;
-    P[7] = p->I_gamma0;
-    P[8] = p->g;
+    FDSC_PACK_ROBOT(P, p);
     P[9] = p->m_h;
     P[10] = p->x_h;
     P[11] = p->y_h;
