@@ -78,7 +78,7 @@ def case_name(driver: float, centre: tuple[float, float], scale: float, f_dist: 
 
 def metrics(result: Any) -> dict[str, float]:
     """Errors from the true pose, smoothness and saturation over the window of one run."""
-    from plant_fmu.kinematics import inverse_kinematics
+    from fmu_support.kinematics import inverse_kinematics
     from plant_fmu.parameters import PlatformParameters
 
     p = PlatformParameters()

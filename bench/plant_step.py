@@ -526,9 +526,9 @@ def tolerance_sweep(quick: bool, reps: int) -> tuple[list[str], dict]:
 
 # ---------------------------------------------------------------------------------------------- (c)
 def evaluation_cost(reps: int, step_wall: float, step_evals: float) -> list[str]:
+    from fmu_support.kinematics import forward_kinematics
     from plant_fmu.dynamics import pack_parameters, solve_spd4
     from plant_fmu.dynamics_generated import model_terms
-    from plant_fmu.kinematics import forward_kinematics
     from plant_fmu.parameters import PlatformParameters
     from plant_fmu.platform import PlatformSimulator
 

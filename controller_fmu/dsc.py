@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from fmu_support.checks import check_finite_fields, check_signs
-from plant_fmu.kinematics import inverse_kinematics, inverse_rates
+from fmu_support.kinematics import inverse_kinematics, inverse_rates
 from plant_fmu.parameters import PlatformParameters
 from plant_fmu.reduced_model import reduced_gravity, reduced_mass_matrix
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from fmu_support import table as shared_table
 from fmu_support.checks import check_finite_fields, check_signs, is_finite_number
+from fmu_support.kinematics import inverse_kinematics
 from fmu_support.table import (  # noqa: F401 (the shared reader's names, as the reference's)
     MAX_LINE_LENGTH,
     MAX_TABLE_BYTES,
@@ -23,7 +24,6 @@ from fmu_support.table import (  # noqa: F401 (the shared reader's names, as the
     TableFormat,
     resolve_table_file,
 )
-from plant_fmu.kinematics import inverse_kinematics
 from plant_fmu.parameters import PlatformParameters
 
 PROFILE_SINUSOIDS = 0

@@ -1,7 +1,7 @@
 """``fdsc animate``: a 3D view of the platform moving, from any results CSV with the plant's outputs.
 
 The pose comes from the recorded legs and yaw (``plant.l1..l3``, ``plant.gamma``) through the kinematics of
-``plant_fmu/kinematics.py`` (docs/model.md section 2): the turntable turns by gamma about OZ, the three
+``fmu_support/kinematics.py`` (docs/model.md section 2): the turntable turns by gamma about OZ, the three
 vertical pistons stand on it at b1 = (2a, 0), b2 = (-a, sqrt(3) a), b3 = (-a, -sqrt(3) a), and the panel's
 corners sit on them at O' + R (b_i, 0) with O' = (0, 0, l0 + p_z) and R = Rz(gamma) Rx(alpha) Ry(beta). The
 geometry (a, l0, l_min, l_max) is the plant's defaults, overridden by the parameters the results' JSON
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from plant_fmu.kinematics import forward_kinematics, joint_positions
+from fmu_support.kinematics import forward_kinematics, joint_positions
 from plant_fmu.parameters import PlatformParameters
 
 from .errors import CommandError, ResultsFileError

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from controller_fmu.observer_dsc import improved_parameters
-from plant_fmu.kinematics import inverse_kinematics
+from fmu_support.kinematics import inverse_kinematics
 from plant_fmu.parameters import PlatformParameters
 
 from .errors import FdscError, SweepError

@@ -144,7 +144,7 @@ def perceived_signals(
     at full rate; both sides are then sampled every ``every`` rows within ``window`` [s] and passed through
     the vestibular model, which starts at rest for the first sample of the window.
     """
-    from plant_fmu.kinematics import forward_rates
+    from fmu_support.kinematics import forward_rates
 
     time = _column(table, "time")
     pz = _column(table, f"{plant}.pz")

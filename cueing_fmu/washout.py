@@ -31,7 +31,7 @@ import math
 from dataclasses import asdict, dataclass
 
 from fmu_support.checks import check_finite_fields, check_signs
-from plant_fmu.kinematics import inverse_kinematics
+from fmu_support.kinematics import inverse_kinematics
 
 from .linear import Matrix, discretize, mat_vec
 from .mpc import STATE_SIZE, AxisPlanner, MpcWeights

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import math
 
+from fmu_support.kinematics import SQRT3, forward_kinematics
+
 from .dynamics_generated import PARAMETER_ORDER, model_terms
-from .kinematics import SQRT3, forward_kinematics
 from .parameters import PlatformParameters
 
 Vector4 = tuple[float, float, float, float]

@@ -9,10 +9,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fmu_support.kinematics import forward_kinematics, forward_rates
+
 from . import dynamics_generated
 from .dynamics import pack_parameters, solve_spd4
 from .integrator import TABLEAUS, IntegrationError, IntegratorStats, integrate
-from .kinematics import forward_kinematics, forward_rates
 from .noise import GaussianSource, MeasurementNoise, add_noise
 from .parameters import PlatformParameters
 

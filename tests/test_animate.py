@@ -19,7 +19,7 @@ from cosim.inprocess import run_in_process
 from cosim.master import simulate
 from cosim.results import SimulationResult, read_csv
 from cosim.ssp import build_ssp, load_ssp
-from plant_fmu.kinematics import inverse_kinematics, joint_positions
+from fmu_support.kinematics import inverse_kinematics, joint_positions
 
 DPI = 80
 SIZE = (512, 448)  # the default figure, 6.4 x 5.6 in at 80 dpi

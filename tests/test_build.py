@@ -60,7 +60,9 @@ def test_the_import_closure_follows_the_slaves_imports() -> None:
         "plant_fmu"
     ]
     assert not set(DEVELOPMENT_FILES) & names["plant_fmu"]
-    assert {"slave.py", "variables.py", "__init__.py"} == {p.name for p in plant["fmu_support"]}
+    assert {"slave.py", "variables.py", "kinematics.py", "__init__.py"} == {
+        p.name for p in plant["fmu_support"]
+    }
     assert {"dsc.py", "fuzzy.py", "reference.py"} <= {p.name for p in controller["controller_fmu"]}
     assert "fuzzy_dsc_controller_fmu.py" not in {p.name for p in reference["controller_fmu"]}
 

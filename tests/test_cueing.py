@@ -18,7 +18,7 @@ from cueing_fmu.washout import (
     low_pass,
     rate_filter,
 )
-from plant_fmu.kinematics import inverse_kinematics
+from fmu_support.kinematics import inverse_kinematics
 
 PREVIEW = [0.0] * 40
 DT = 1e-3

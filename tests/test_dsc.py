@@ -11,7 +11,7 @@ import pytest
 from controller_fmu.dsc import DSCController, DSCGains, reference_to_joint_space
 from controller_fmu.fuzzy import default_channels
 from controller_fmu.reference import ReferenceSettings, reference_pose
-from plant_fmu.kinematics import inverse_kinematics
+from fmu_support.kinematics import inverse_kinematics
 from plant_fmu.parameters import PlatformParameters
 from plant_fmu.reduced_model import reduced_gravity, reduced_mass_matrix
 

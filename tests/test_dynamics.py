@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fmu_support.kinematics import SQRT3, forward_kinematics, inverse_kinematics
 from plant_fmu import dynamics as dyn
 from plant_fmu import dynamics_generated as gen
-from plant_fmu.kinematics import SQRT3, forward_kinematics, inverse_kinematics
 from plant_fmu.parameters import PlatformParameters
 from plant_fmu.reduced_model import reduced_gravity, reduced_mass_matrix
 

@@ -454,7 +454,7 @@ def test_closed_loop_paper_scenario_meets_the_targets(fmu_dir) -> None:
     """Three FMUs, 4 s: errors from the plant's true pose over [2, 4] s, load estimate ~ 300 N per leg."""
     from cosim.master import simulate
     from cosim.scenario import paper_system
-    from plant_fmu.kinematics import inverse_kinematics
+    from fmu_support.kinematics import inverse_kinematics
 
     system = paper_system(
         fmu_dir, parameters={f"controller.{k}": v for k, v in improved_parameters().items()}

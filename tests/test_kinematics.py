@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from plant_fmu.kinematics import (
+from fmu_support.kinematics import (
     SQRT3,
     forward_kinematics,
     forward_rates,

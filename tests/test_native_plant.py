@@ -21,7 +21,8 @@ from pathlib import Path
 import pytest
 from native_helpers import CFLAGS, ROOT, SANITIZE, compile_shared, load
 
-from plant_fmu import dynamics, dynamics_generated, kinematics
+from fmu_support import kinematics
+from plant_fmu import dynamics, dynamics_generated
 from plant_fmu.dynamics import pack_parameters, pack_robot_parameters
 from plant_fmu.integrator import IntegrationError
 from plant_fmu.parameters import PlatformParameters

@@ -1,5 +1,5 @@
 /* Closed-form kinematics of the three vertical pistons on the yaw turntable: the C twin of
- * plant_fmu/kinematics.py, operation by operation (bit-identical on glibc without FP contraction).
+ * fmu_support/kinematics.py, operation by operation (bit-identical on glibc without FP contraction).
  *
  * Joint coordinates q = [l1, l2, l3, gamma]; pose p = [p_z, alpha, beta] of the panel centre O'.
  * Joints on the turntable: b1 = (2a, 0), b2 = (-a, sqrt(3) a), b3 = (-a, -sqrt(3) a).
