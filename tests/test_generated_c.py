@@ -45,3 +45,11 @@ def test_c_string_and_comment_refuse_what_would_need_escapes() -> None:
         cgen.c_string('a"b')
     with pytest.raises(ValueError):
         cgen.c_comment("a */ b")
+
+
+@pytest.mark.parametrize("path", sorted(cgen.DEFAULTS_HEADERS))
+def test_defaults_headers_are_fresh(path: str) -> None:
+    target = generate_parameters.TARGET.parents[3] / path
+    assert target.read_text() == cgen.defaults_header(path), (
+        f"{path} is stale: run `python -m fmu_support.cgen`"
+    )

@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "fdsc_message.h"
+#include "controller_defaults.h"
 #include "kinematics.h"
 #include "observer_dsc.h"
 
@@ -30,11 +31,8 @@ static double gain(const FdscDscGains *gains, int i) {
 }
 
 void fdsc_dsc_gains_defaults(FdscDscGains *gains) {
-    gains->k1 = 4.0;
-    gains->tau = 0.09;
-    gains->k2 = 50.0;
-    gains->rho = 7.0;
-    gains->eps = 0.5;
+    static const FdscDscGains DEFAULTS = FDSC_DSC_GAINS_DEFAULTS;
+    *gains = DEFAULTS;
 }
 
 int fdsc_dsc_gains_validate(const FdscDscGains *gains, char *message, size_t message_size) {

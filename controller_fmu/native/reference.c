@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "controller_defaults.h"
 #include "csv_table.h"
 #include "fdsc_message.h"
 #include "kinematics.h"
@@ -29,18 +30,8 @@ static const char *const SETTING_UNITS[FDSC_REFERENCE_REAL_SETTINGS] = {"m",  "r
                                                                         "Hz", "Hz",  "s",   "s",   "s"};
 
 void fdsc_reference_settings_defaults(FdscReferenceSettings *settings) {
-    settings->profile = FDSC_PROFILE_SINUSOIDS;
-    settings->pz_amplitude = 0.05;
-    settings->alpha_amplitude = 5.0 * (FDSC_PI / 180.0); /* math.radians(5.0) */
-    settings->beta_amplitude = 5.0 * (FDSC_PI / 180.0);
-    settings->gamma_amplitude = 20.0 * (FDSC_PI / 180.0);
-    settings->pz_frequency = 0.2;
-    settings->alpha_frequency = 0.25;
-    settings->beta_frequency = 0.15;
-    settings->gamma_frequency = 0.1;
-    settings->ramp_time = 1.0;
-    settings->step_period = 4.0;
-    settings->step_transition = 1.0;
+    static const FdscReferenceSettings DEFAULTS = FDSC_REFERENCE_SETTINGS_DEFAULTS;
+    *settings = DEFAULTS;
 }
 
 const char *fdsc_reference_setting_name(int index) {

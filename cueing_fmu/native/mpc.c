@@ -6,25 +6,17 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "cueing_defaults.h"
 #include "linear.h"
 
-#define FDSC_PI 3.141592653589793
 #define N FDSC_MPC_STEPS
 #define S FDSC_MPC_STATE_SIZE
 #define D FDSC_MPC_DECISIONS
 #define R FDSC_MPC_ROWS
 
 void fdsc_mpc_weights_defaults(FdscMpcWeights *w) {
-    w->period = 0.1;
-    w->iterations = 40;
-    w->w_force = 1.0;
-    w->w_rate = 3.0;
-    w->w_angle = 300.0;
-    w->w_tilt_rate = 10.0;
-    w->w_smooth = 200.0;
-    w->w_acceleration = 0.01;
-    w->tilt_rate_max = 3.0 * (FDSC_PI / 180.0); /* math.radians(3.0) */
-    w->rotation_acceleration_max = 3.0;
+    static const FdscMpcWeights DEFAULTS = FDSC_MPC_WEIGHTS_DEFAULTS;
+    *w = DEFAULTS;
 }
 
 void fdsc_axis_model(double g, double head_height, double a[S * S], double b[S * 2]) {

@@ -7,6 +7,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "cueing_defaults.h"
 #include "fdsc_message.h"
 #include "kinematics.h"
 #include "linear.h"
@@ -59,41 +60,8 @@ static const int POSITIVE[] = {0, 3, 5, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17,
 static const int NON_NEGATIVE[] = {1, 2, 4, 6, 21, 22, 23, 27, 29};
 
 void fdsc_cueing_settings_defaults(FdscCueingSettings *s) {
-    s->algorithm = FDSC_CUEING_CLASSICAL;
-    s->mpc_iterations = 40;
-    s->use_preview = 1;
-    s->unused = 0;
-    s->g = 9.81;
-    s->head_height = 0.8;
-    s->scale_force = 1.0;
-    s->force_limit = 9.0;
-    s->scale_heave = 0.5;
-    s->heave_limit = 3.0;
-    s->scale_rate = 1.0;
-    s->rate_limit = 1.0;
-    s->heave_frequency = 2.0;
-    s->heave_damping = 1.0;
-    s->heave_break = 0.5;
-    s->rotation_frequency = 1.0;
-    s->rotation_damping = 1.0;
-    s->yaw_frequency = 0.5;
-    s->yaw_damping = 1.0;
-    s->tilt_frequency = 5.0;
-    s->tilt_damping = 1.0;
-    s->tilt_max = 0.1;
-    s->tilt_rate_max = 3.0 * (FDSC_PI / 180.0); /* math.radians(3.0) */
-    s->tilt_acceleration_max = 0.2;
-    s->tilt_gain = 4.0;
-    s->mpc_w_force = 1.0;
-    s->mpc_w_rate = 3.0;
-    s->mpc_w_angle = 300.0;
-    s->rotation_acceleration_max = 3.0;
-    s->a = 0.5;
-    s->l0 = 0.5;
-    s->l_min = 0.25;
-    s->l_max = 0.75;
-    s->stroke_reserve = 0.12;
-    s->gamma_max = 0.6;
+    static const FdscCueingSettings DEFAULTS = FDSC_CUEING_SETTINGS_DEFAULTS;
+    *s = DEFAULTS;
 }
 
 const char *fdsc_cueing_setting_name(int index) {

@@ -8,6 +8,7 @@
 #include "noise.h"
 
 #include "fdsc_repr.h"
+#include "plant_defaults.h"
 #include "fdsc_c_locale.h"
 
 #include <math.h>
@@ -104,11 +105,8 @@ static const char *const NOISE_NAMES[4] = {"noise_l", "noise_dl", "noise_gamma",
 static const char *const NOISE_UNITS[4] = {"m", "m/s", "rad", "rad/s"};
 
 void fdsc_measurement_noise_default(FdscMeasurementNoise *noise) {
-    noise->noise_l = 0.0;
-    noise->noise_dl = 0.0;
-    noise->noise_gamma = 0.0;
-    noise->noise_dgamma = 0.0;
-    noise->noise_seed = 0;
+    static const FdscMeasurementNoise DEFAULTS = FDSC_MEASUREMENT_NOISE_DEFAULTS;
+    *noise = DEFAULTS;
 }
 
 /* MeasurementNoise.__post_init__ */

@@ -11,6 +11,7 @@
 
 #include "dynamics_generated.h"
 #include "fdsc_repr.h"
+#include "plant_defaults.h"
 #include "kinematics.h"
 #include "fdsc_c_locale.h"
 
@@ -126,10 +127,8 @@ void fdsc_platform_pack_parameters(const FdscPlatformParameters *p, double P[FDS
 /* ------------------------------------------------------------------ integrator settings (platform.py) */
 
 void fdsc_integrator_settings_default(FdscIntegratorSettings *s) {
-    s->rtol = 1e-6;
-    s->atol = 1e-9;
-    s->integrator = FDSC_INTEGRATOR_BS32;
-    s->max_steps = 20000;
+    static const FdscIntegratorSettings DEFAULTS = FDSC_INTEGRATOR_SETTINGS_DEFAULTS;
+    *s = DEFAULTS;
 }
 
 /* IntegratorSettings.__post_init__ */

@@ -8,18 +8,7 @@
 #include <stddef.h>
 
 #include "fdsc_message.h"
-
-/* math.pi, G_STANDARD, and the static axle loads of parameters.py (the same expressions, folded by the
- * compiler in round-to-nearest exactly as Python evaluates them). */
-#define FDSC_PI 3.141592653589793
-#define G_STANDARD 9.81
-#define STATIC_FRONT_LOAD (1093.2952 * G_STANDARD * 1.4227171 / (1.1561957 + 1.4227171))
-#define STATIC_REAR_LOAD (1093.2952 * G_STANDARD * 1.1561957 / (1.1561957 + 1.4227171))
-
-/* math.radians(x) = x * (pi / 180) */
-static double radians(double degrees) {
-    return degrees * (FDSC_PI / 180.0);
-}
+#include "vehicle_defaults.h"
 
 /* ------------------------------------------------------------------------------------------ tables */
 
@@ -54,48 +43,18 @@ static const int MANOEUVRE_NON_NEGATIVE[] = {1, 2, 5};
 /* ------------------------------------------------------------------------------------------ defaults */
 
 void fdsc_vehicle_parameters_defaults(FdscVehicleParameters *p) {
-    p->m = 1093.2952;
-    p->I_z = 1791.5995;
-    p->l_f = 1.1561957;
-    p->l_r = 1.4227171;
-    p->h_cg = 0.5748690;
-    p->width = 1.61;
-    p->length = 4.508;
-    p->C_f = 0.7 * 21.92 * STATIC_FRONT_LOAD;
-    p->C_r = 21.92 * STATIC_REAR_LOAD;
-    p->mu = 1.0489;
-    p->roll_at_1g = radians(5.0);
-    p->roll_frequency = 1.7;
-    p->roll_damping = 0.5;
-    p->pitch_at_1g = radians(2.0);
-    p->pitch_frequency = 1.5;
-    p->pitch_damping = 0.5;
-    p->head_x = -0.2;
-    p->head_y = 0.35;
-    p->head_z = 0.55;
-    p->g = G_STANDARD;
+    static const FdscVehicleParameters DEFAULTS = FDSC_VEHICLE_PARAMETERS_DEFAULTS;
+    *p = DEFAULTS;
 }
 
 void fdsc_driver_settings_defaults(FdscDriverSettings *d) {
-    d->lookahead_distance = 14.2;
-    d->lookahead_gain = 0.053;
-    d->feedforward_lead = 0.15;
-    d->lane_margin = 0.1;
-    d->steering_lag = 0.1;
-    d->steering_max = 0.5;
-    d->speed_gain = 1.0;
+    static const FdscDriverSettings DEFAULTS = FDSC_DRIVER_SETTINGS_DEFAULTS;
+    *d = DEFAULTS;
 }
 
 void fdsc_manoeuvre_settings_defaults(FdscManoeuvreSettings *s) {
-    s->manoeuvre = FDSC_MANOEUVRE_LANE_CHANGE;
-    s->speed = 80.0 / 3.6;
-    s->start_time = 2.0;
-    s->lane_offset = 3.5;
-    s->brake_deceleration = 6.0;
-    s->brake_ramp_time = 0.5;
-    s->sine_amplitude = radians(1.5);
-    s->sine_frequency = 0.5;
-    s->sine_periods = 3;
+    static const FdscManoeuvreSettings DEFAULTS = FDSC_MANOEUVRE_SETTINGS_DEFAULTS;
+    *s = DEFAULTS;
 }
 
 double fdsc_integration_default_step(void) {
