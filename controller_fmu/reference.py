@@ -48,7 +48,7 @@ _NUMBER_FIELDS_NON_NEGATIVE = (
     "gamma_frequency",
     "ramp_time",
 )
-_UNITS = {
+SETTING_UNITS = {
     "pz_amplitude": "m",
     "alpha_amplitude": "rad",
     "beta_amplitude": "rad",
@@ -89,8 +89,8 @@ class ReferenceSettings:
         ):
             raise ValueError(f"profile must be 0 (sinusoids), 1 (steps) or 2 (table), got {self.profile!r}")
         check_finite_fields(self, skip=("profile", "table_file"))
-        check_signs(self, (), _NUMBER_FIELDS_NON_NEGATIVE, _UNITS)
-        check_signs(self, ("step_period", "step_transition"), (), _UNITS)
+        check_signs(self, (), _NUMBER_FIELDS_NON_NEGATIVE, SETTING_UNITS)
+        check_signs(self, ("step_period", "step_transition"), (), SETTING_UNITS)
         if self.step_transition > self.step_period:
             raise ValueError(
                 f"step_transition must be <= step_period = {self.step_period!r} s, "

@@ -13,7 +13,7 @@ from plant_fmu.parameters import DESCRIPTIONS, ROBOT_FIELDS, UNITS, PlatformPara
 from .dsc import DSCGains
 from .fuzzy import DELTA_GAMMA_DEFAULT, DELTA_L_DEFAULT, fuzzy_parameter_table
 from .observer_dsc import LAW_PAPER, ObserverGains
-from .reference import ReferenceSettings
+from .reference import SETTING_UNITS, ReferenceSettings
 
 _ROBOT = PlatformParameters()
 _GAINS = DSCGains()
@@ -178,19 +178,6 @@ CONTROLLER = FmuTable(
 
 # ---------------------------------------------------------------------------------------------- reference
 _SETTINGS = ReferenceSettings()
-SETTING_UNITS = {
-    "pz_amplitude": "m",
-    "alpha_amplitude": "rad",
-    "beta_amplitude": "rad",
-    "gamma_amplitude": "rad",
-    "pz_frequency": "Hz",
-    "alpha_frequency": "Hz",
-    "beta_frequency": "Hz",
-    "gamma_frequency": "Hz",
-    "ramp_time": "s",
-    "step_period": "s",
-    "step_transition": "s",
-}
 _SETTING_TEXT = {
     "ramp_time": "Time constant t_r of the start-up factor 1 - exp(-(t/t_r)^2) (profile 0)",
     "step_period": "Time between two steps (profile 1)",

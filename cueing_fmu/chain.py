@@ -10,14 +10,15 @@ from __future__ import annotations
 
 from controller_fmu.dsc import DSCController, DSCGains, reference_to_joint_space
 from controller_fmu.fuzzy import default_channels
+from fmu_support.preview import PREVIEW_POINTS, PREVIEW_SIGNALS, preview_name
 from plant_fmu.parameters import PlatformParameters
 from plant_fmu.platform import IntegratorSettings, PlatformSimulator
-from vehicle_fmu.core import PREVIEW_POINTS, PREVIEW_SIGNALS, SAMPLE_NAMES, VehicleManoeuvreCore
+from vehicle_fmu.core import SAMPLE_NAMES, VehicleManoeuvreCore
 from vehicle_fmu.parameters import DriverSettings, ManoeuvreSettings, VehicleParameters
 
 from .washout import FLAG_NAMES, OUTPUT_NAMES, CueingCore, CueingSettings
 
-PREVIEW_NAMES = tuple(f"{name}_preview_{k + 1}" for name in PREVIEW_SIGNALS for k in range(PREVIEW_POINTS))
+PREVIEW_NAMES = tuple(preview_name(name, k) for name in PREVIEW_SIGNALS for k in range(PREVIEW_POINTS))
 
 
 def run_chain(

@@ -7,9 +7,10 @@ from __future__ import annotations
 
 from dataclasses import fields
 
+from fmu_support.preview import PREVIEW_POINTS, PREVIEW_SIGNALS, PREVIEW_SPACING, PREVIEW_UNITS, preview_name
 from fmu_support.variables import FmuTable, Variable, real, variables
 
-from .washout import FLAG_NAMES, PREVIEW_POINTS, PREVIEW_SPACING, UNITS, CueingSettings
+from .washout import FLAG_NAMES, UNITS, CueingSettings
 
 _S = CueingSettings()
 
@@ -21,16 +22,15 @@ HEAD_INPUTS = (
     real("omega_y", "input", 0.0, "rad/s", "Vehicle angular velocity about y (pitch rate)"),
     real("omega_z", "input", 0.0, "rad/s", "Vehicle angular velocity about z (yaw rate)"),
 )
-_PREVIEW_UNITS = {"f_x": "m/s2", "f_y": "m/s2", "omega_x": "rad/s", "omega_y": "rad/s"}
 PREVIEW_INPUTS = tuple(
     real(
-        f"{name}_preview_{k + 1}",
+        preview_name(name, k),
         "input",
         0.0,
-        unit,
+        PREVIEW_UNITS[name],
         f"Preview of {name} at t + {(k + 1) * PREVIEW_SPACING:g} s (algorithm 1)",
     )
-    for name, unit in _PREVIEW_UNITS.items()
+    for name in PREVIEW_SIGNALS
     for k in range(PREVIEW_POINTS)
 )
 REFERENCES = (

@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass
 
 from fmu_support.checks import check_finite_fields, check_signs
 from fmu_support.kinematics import inverse_kinematics
+from fmu_support.preview import PREVIEW_POINTS, PREVIEW_SPACING
 
 from .linear import Matrix, discretize, mat_vec
 from .mpc import STATE_SIZE, AxisPlanner, MpcWeights
@@ -41,9 +42,6 @@ ALGORITHM_CLASSICAL = 0
 ALGORITHM_IMPROVED = 1
 ALGORITHM_NONE = 2
 ALGORITHM_NAMES = {0: "classical washout", 1: "predictive (MPC with preview)", 2: "none"}
-
-PREVIEW_POINTS = 10
-PREVIEW_SPACING = 0.2
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fmu_support.preview import PREVIEW_POINTS, PREVIEW_SIGNALS, PREVIEW_SPACING
+
 from . import manoeuvres as mv
 from .parameters import (
     MANOEUVRE_LANE_CHANGE,
@@ -24,17 +26,8 @@ from .parameters import (
 from .single_track import axle_forces, derivative, head_signals, understeer_gradient
 from .table import SignalTable, table_signals
 
-PREVIEW_POINTS = 10
-"""Number of preview samples the FMU outputs per previewed signal."""
-
-PREVIEW_SPACING = 0.2
-"""Time between two preview samples [s]."""
-
 PREVIEW_HORIZON = PREVIEW_POINTS * PREVIEW_SPACING
 """How far ahead the preview reaches [s]."""
-
-PREVIEW_SIGNALS = ("f_x", "f_y", "omega_x", "omega_y")
-"""Head signals whose future the FMU outputs (the inputs of the predictive cueing's tilt/roll/pitch plan)."""
 
 SAMPLE_NAMES = (
     "f_x",

@@ -13,14 +13,13 @@ import bisect
 from dataclasses import dataclass
 
 from fmu_support import table as shared_table
-from fmu_support.table import (  # noqa: F401 (the shared reader's names, as the vehicle's)
-    MAX_LINE_LENGTH,
-    MAX_TABLE_BYTES,
-    MAX_TABLE_ROWS,
-    TableError,
-    TableFormat,
-    resolve_table_file,
-)
+from fmu_support.table import MAX_TABLE_BYTES, MAX_TABLE_ROWS, TableFormat
+
+TableError = shared_table.TableError
+"""The error of a vehicle table that cannot be used (the shared reader's)."""
+
+resolve_table_file = shared_table.resolve_table_file
+"""The file a ``table_file`` parameter names (the shared reader's rule)."""
 
 TABLE_HEADER: tuple[str, ...] = ("time", "f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")
 VEHICLE_TABLE = TableFormat("vehicle table", TABLE_HEADER)

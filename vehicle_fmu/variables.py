@@ -7,9 +7,10 @@ from __future__ import annotations
 
 from dataclasses import fields
 
+from fmu_support.preview import PREVIEW_POINTS, PREVIEW_SIGNALS, PREVIEW_SPACING, PREVIEW_UNITS, preview_name
 from fmu_support.variables import FmuTable, Variable, real, variables
 
-from .core import PREVIEW_POINTS, PREVIEW_SIGNALS, PREVIEW_SPACING, IntegrationSettings
+from .core import IntegrationSettings
 from .parameters import DESCRIPTIONS, UNITS, DriverSettings, ManoeuvreSettings, VehicleParameters
 
 _VEHICLE = VehicleParameters()
@@ -40,13 +41,12 @@ DIAGNOSTICS = (
     real("pitch", "output", 0.0, "rad", "Body pitch angle (positive nose down)"),
     real("sideslip", "output", 0.0, "rad", "Sideslip angle at the centre of gravity"),
 )
-_PREVIEW_UNITS = {"f_x": "m/s2", "f_y": "m/s2", "omega_x": "rad/s", "omega_y": "rad/s"}
 PREVIEW = tuple(
     real(
-        f"{name}_preview_{k + 1}",
+        preview_name(name, k),
         "output",
         _VEHICLE.g if name == "f_z" else 0.0,
-        _PREVIEW_UNITS[name],
+        PREVIEW_UNITS[name],
         f"Preview: {name} at t + {(k + 1) * PREVIEW_SPACING:g} s (the manoeuvre is deterministic)",
     )
     for name in PREVIEW_SIGNALS
