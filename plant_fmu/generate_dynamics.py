@@ -30,24 +30,9 @@ from pathlib import Path
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
-PARAMETER_ORDER = (
-    "a",
-    "m_p",
-    "m_2",
-    "m_dc",
-    "I_px",
-    "I_py",
-    "I_pz",
-    "I_gamma0",
-    "g",
-    "m_h",
-    "x_h",
-    "y_h",
-    "h_h",
-    "I_hx",
-    "I_hy",
-    "I_hz",
-)
+from plant_fmu.parameters import PERSON_FIELDS, ROBOT_FIELDS, STROKE_FIELDS
+
+PARAMETER_ORDER = tuple(n for n in ROBOT_FIELDS if n not in STROKE_FIELDS) + PERSON_FIELDS
 """Order of the parameter tuple P passed to the generated ``model_terms``."""
 
 OUTPUT_ORDER = (

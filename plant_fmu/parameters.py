@@ -135,6 +135,12 @@ ROBOT_FIELDS: tuple[str, ...] = (
 )
 """Fields that describe the robot alone (the controller's nominal model uses these)."""
 
+STROKE_FIELDS: tuple[str, ...] = ("l0", "l_min", "l_max")
+"""The robot fields of the pistons' stroke (kinematics and limits, not the dynamics)."""
+
+PERSON_FIELDS: tuple[str, ...] = ("m_h", "x_h", "y_h", "h_h", "I_hx", "I_hy", "I_hz")
+"""Fields of the seated person's body (mass, centre of mass, inertia)."""
+
 _POSITIVE = ("a", "m_p", "m_2", "I_px", "I_py", "I_pz", "I_gamma0", "F_max", "tau_max", "k_stop", "l_max")
 _NON_NEGATIVE = (
     "m_dc",
