@@ -63,7 +63,6 @@ int fdsc_dsc_gains_validate(const FdscDscGains *gains, char *message, size_t mes
     return 0;
 }
 
-
 /* ------------------------------------------------------------------------------------------ set-up */
 
 void fdsc_dsc_parameters_defaults(FdscDscParameters *parameters) {
@@ -180,9 +179,6 @@ void fdsc_dsc_reset(FdscDscState *state) {
 }
 
 /* ------------------------------------------------------------------------------------------ the law */
-
-
-
 
 int fdsc_dsc_evaluate(const FdscDscController *controller, FdscDscState *state, const double q_ref[4],
                       const double dq_ref[4], const double q[4], const double dq[4], FdscDscOutput *out,
@@ -301,7 +297,6 @@ int fdsc_dsc_advance(const FdscDscController *controller, FdscDscState *state, d
     }
     return fdsc_dsc_filter_advance(controller, state, dt, message, message_size);
 }
-
 
 /* the list of a state entry that is not finite (all finite: 0) */
 static int refuse_non_finite(const char *key, const double v[4], char *message, size_t message_size) {

@@ -400,24 +400,36 @@ static const double *lag_sample(const FdscVehicleState *state, int64_t j) {
     return NULL;
 }
 
-int fdsc_vehicle_signals(const FdscVehicleModel *model, const FdscSignalTable *table, const FdscVehicleState *state,
-                         double out[FDSC_VEHICLE_SAMPLE_SIZE], char *message, size_t message_size) {
+/* The samples a and b around time t on the grid (grid_position), read with at (the lag's or the buffer's),
+ * and the weight w of b; exact: t is on the grid, a == b. Python's errors: IndexError "list index out of
+ * range" for a sample that is not there, the grid's float errors. */
+static int samples_around(const FdscVehicleModel *model, const FdscVehicleState *state, double t,
+                          const double *(*at)(const FdscVehicleState *, int64_t), const double **a,
+                          const double **b, double *w, int *exact, char *message, size_t message_size) {
     FdscPythonError error = {NULL};
-    int exact;
     int64_t i;
-    double w;
-    const double *a;
-    const double *b;
-    int c;
-    (void)table; /* the lag's samples hold the table's values */
-    grid_position(&error, model->h, state->now, &exact, &i, &w);
+    grid_position(&error, model->h, t, exact, &i, w);
     if (error.text != NULL) {
         return fail_with(&error, message, message_size);
     }
-    a = lag_sample(state, i);
-    b = exact ? a : lag_sample(state, i + 1);
-    if (a == NULL || b == NULL) {
+    *a = at(state, i);
+    *b = *exact ? *a : at(state, i + 1);
+    if (*a == NULL || *b == NULL) {
         return fdsc_message_format(message, message_size, "list index out of range");
+    }
+    return 0;
+}
+
+int fdsc_vehicle_signals(const FdscVehicleModel *model, const FdscSignalTable *table, const FdscVehicleState *state,
+                         double out[FDSC_VEHICLE_SAMPLE_SIZE], char *message, size_t message_size) {
+    int exact = 0;
+    double w = 0.0;
+    const double *a = NULL;
+    const double *b = NULL;
+    int c;
+    (void)table; /* the lag's samples hold the table's values */
+    if (samples_around(model, state, state->now, lag_sample, &a, &b, &w, &exact, message, message_size) != 0) {
+        return 1;
     }
     for (c = 0; c < FDSC_VEHICLE_SAMPLE_SIZE; c++) {
         out[c] = exact ? a[c] : a[c] + (b[c] - a[c]) * w;
@@ -432,22 +444,14 @@ int fdsc_vehicle_preview(const FdscVehicleModel *model, const FdscSignalTable *t
     int k;
     (void)table; /* the buffer holds the table's values */
     for (k = 0; k < FDSC_VEHICLE_PREVIEW_POINTS; k++) {
-        FdscPythonError error = {NULL};
         const double t = state->now + (double)(k + 1) * FDSC_VEHICLE_PREVIEW_SPACING;
-        int exact;
-        int64_t i;
-        double w;
-        const double *a;
-        const double *b;
+        int exact = 0;
+        double w = 0.0;
+        const double *a = NULL;
+        const double *b = NULL;
         int c;
-        grid_position(&error, model->h, t, &exact, &i, &w);
-        if (error.text != NULL) {
-            return fail_with(&error, message, message_size);
-        }
-        a = buffer_at(state, i);
-        b = exact ? a : buffer_at(state, i + 1);
-        if (a == NULL || b == NULL) {
-            return fdsc_message_format(message, message_size, "list index out of range");
+        if (samples_around(model, state, t, buffer_at, &a, &b, &w, &exact, message, message_size) != 0) {
+            return 1;
         }
         for (c = 0; c < FDSC_VEHICLE_PREVIEW_SIGNALS; c++) {
             preview[c * FDSC_VEHICLE_PREVIEW_POINTS + k] = exact ? a[c] : a[c] + (b[c] - a[c]) * w;
