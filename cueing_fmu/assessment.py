@@ -29,24 +29,24 @@ def _index_at(time: list[float], t: float) -> int:
     return len(time) - 1
 
 
+def _phase_reached(table: Mapping[str, Sequence[float]], phase: float) -> float | None:
+    """First time [s] the vehicle reports a manoeuvre_phase >= phase; None when it never does."""
+    for tk, p in zip(_column(table, "time"), _column(table, "vehicle.manoeuvre_phase")):
+        if p >= phase:
+            return tk
+    return None
+
+
 def manoeuvre_end(table: Mapping[str, Sequence[float]]) -> float:
     """First time the vehicle reports manoeuvre_phase 2 [s] (the end of the run when it never does)."""
-    time = _column(table, "time")
-    phase = _column(table, "vehicle.manoeuvre_phase")
-    for tk, p in zip(time, phase):
-        if p >= 2.0:
-            return tk
-    return time[-1]
+    reached = _phase_reached(table, 2.0)
+    return _column(table, "time")[-1] if reached is None else reached
 
 
 def manoeuvre_start(table: Mapping[str, Sequence[float]]) -> float:
     """First time the vehicle reports manoeuvre_phase 1 [s] (0 when it never does)."""
-    time = _column(table, "time")
-    phase = _column(table, "vehicle.manoeuvre_phase")
-    for tk, p in zip(time, phase):
-        if p >= 1.0:
-            return tk
-    return 0.0
+    reached = _phase_reached(table, 1.0)
+    return 0.0 if reached is None else reached
 
 
 POSE_COLUMNS = (
