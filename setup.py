@@ -10,7 +10,7 @@ pyproject.toml, never discovery plus one mapped folder.
 from setuptools import find_namespace_packages, find_packages, setup
 
 PACKAGES = ["*_fmu", "fmu_support", "cosim", "cosim.*", "fmu_export", "fdsc_apps", "fdsc"]
-DATA_PACKAGES = ["*_fmu.native", "fmu_support.native"]
+DATA_PACKAGES = ["*_fmu.native", "fmu_support.native", "fmu_support.native.*"]
 """Folders of C sources (no ``__init__.py``): package data of the FMU they belong to."""
 
 setup(

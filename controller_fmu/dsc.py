@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
-from plant_fmu.kinematics import inverse_kinematics, inverse_rates
+from fmu_support.checks import check_finite_fields, check_signs
+from fmu_support.kinematics import inverse_kinematics, inverse_rates
 from plant_fmu.parameters import PlatformParameters
 from plant_fmu.reduced_model import reduced_gravity, reduced_mass_matrix
 
@@ -44,16 +45,8 @@ class DSCGains:
     eps: float = 0.5
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not is_finite_number(value):
-                raise ValueError(f"{f.name} must be a finite number, got {value!r}")
-        for name in ("k1", "tau", "eps"):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"{name} must be > 0 {_GAIN_UNITS[name]}, got {getattr(self, name)!r}")
-        for name in ("k2", "rho"):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f"{name} must be >= 0 {_GAIN_UNITS[name]}, got {getattr(self, name)!r}")
+        check_finite_fields(self)
+        check_signs(self, ("k1", "tau", "eps"), ("k2", "rho"), _GAIN_UNITS)
 
     @property
     def k2_effective(self) -> float:
@@ -85,6 +78,11 @@ def _vector4(name: str, values: Sequence[float]) -> Vector4:
         if not math.isfinite(v):
             raise ValueError(f"{name}[{i + 1}] must be finite, got {v!r}")
     return out  # type: ignore[return-value]
+
+
+def _tuple4(values: Sequence[float]) -> Vector4:
+    """The 4 entries of values as a Vector4."""
+    return values[0], values[1], values[2], values[3]
 
 
 def _mat_vec(m: Sequence[Sequence[float]], v: Sequence[float]) -> Vector4:
@@ -158,6 +156,29 @@ class DSCController:
             return self._M0, (0.0, 0.0, 0.0, 0.0), self._D0
         return self._dynamics.model(self._robot, q, dq)
 
+    def _surfaces(
+        self, q_ref: Sequence[float], dq_ref: Sequence[float], q: Sequence[float], dq: Sequence[float]
+    ) -> tuple[Vector4, Vector4, Vector4, Vector4, Vector4, Vector4, Vector4]:
+        """The start both laws share: the checked q, dq and e1, xbar2, x2d, dx2d, e2 [m, rad, m/s, m/s^2].
+
+        Starts the filter on the first call after reset (x2d = xbar2) and keeps xbar2 for :meth:`advance`.
+        """
+        q_ref = _vector4("q_ref", q_ref)
+        dq_ref = _vector4("dq_ref", dq_ref)
+        q4 = _vector4("q", q)
+        dq4 = _vector4("dq", dq)
+        k1 = self.gains.k1
+        tau = self.gains.tau
+        e1 = _tuple4([q4[i] - q_ref[i] for i in range(4)])
+        xbar2 = _tuple4([dq_ref[i] - k1 * e1[i] for i in range(4)])
+        if self._x2d is None:
+            self._x2d = list(xbar2)
+        x2d = _tuple4(self._x2d)
+        self._xbar2 = list(xbar2)
+        dx2d = _tuple4([(xbar2[i] - x2d[i]) / tau for i in range(4)])
+        e2 = _tuple4([dq4[i] - x2d[i] for i in range(4)])
+        return q4, dq4, e1, xbar2, x2d, dx2d, e2
+
     def evaluate(
         self, q_ref: Sequence[float], dq_ref: Sequence[float], q: Sequence[float], dq: Sequence[float]
     ) -> ControlOutput:
@@ -165,21 +186,8 @@ class DSCController:
 
         Changes no state except on the first call after reset, which sets x2d = xbar2.
         """
-        q_ref = _vector4("q_ref", q_ref)
-        dq_ref = _vector4("dq_ref", dq_ref)
-        q = _vector4("q", q)
-        dq = _vector4("dq", dq)
-        k1 = self.gains.k1
-        tau = self.gains.tau
+        q, dq, e1, xbar2, x2d, dx2d, e2 = self._surfaces(q_ref, dq_ref, q, dq)
         k2_eff = self.gains.k2_effective
-        e1 = tuple(q[i] - q_ref[i] for i in range(4))
-        xbar2 = tuple(dq_ref[i] - k1 * e1[i] for i in range(4))
-        if self._x2d is None:
-            self._x2d = list(xbar2)
-        x2d = tuple(self._x2d)
-        self._xbar2 = list(xbar2)
-        dx2d = tuple((xbar2[i] - x2d[i]) / tau for i in range(4))
-        e2 = tuple(dq[i] - x2d[i] for i in range(4))
         m_hat, h_hat, d_hat = self._nominal(q, dq)
         bracket = tuple(dx2d[i] - k2_eff * e2[i] for i in range(4))
         m_term = _mat_vec(m_hat, bracket)

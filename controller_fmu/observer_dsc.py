@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
+from fmu_support.checks import require_finite_number
 from plant_fmu.parameters import PlatformParameters
 
 from .dsc import NOMINAL_REDUCED, ControlOutput, DSCController, DSCGains, Vector4, _vector4
@@ -48,8 +49,7 @@ class ObserverGains:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not is_finite_number(value):
-                raise ValueError(f"{f.name} must be a finite number, got {value!r}")
+            require_finite_number(f.name, value)
             if value <= 0.0:
                 raise ValueError(f"{f.name} must be > 0 {_OBSERVER_UNITS[f.name]}, got {value!r}")
 
@@ -141,23 +141,10 @@ class ObserverDSCController(DSCController):
 
         Changes no committed state except on the first call after reset (x2d = xbar2, z = L M_hat dq).
         """
-        q_ref = _vector4("q_ref", q_ref)
-        dq_ref = _vector4("dq_ref", dq_ref)
-        q = _vector4("q", q)
-        dq = _vector4("dq", dq)
-        k1 = self.gains.k1
-        tau = self.gains.tau
+        q, dq, e1, xbar2, x2d, dx2d, e2 = self._surfaces(q_ref, dq_ref, q, dq)
         k2_eff = self.gains.k2_effective
         bandwidth = self._bandwidth
         limits = self._limits
-        e1 = tuple(q[i] - q_ref[i] for i in range(4))
-        xbar2 = tuple(dq_ref[i] - k1 * e1[i] for i in range(4))
-        if self._x2d is None:
-            self._x2d = list(xbar2)
-        x2d = tuple(self._x2d)
-        self._xbar2 = list(xbar2)
-        dx2d = tuple((xbar2[i] - x2d[i]) / tau for i in range(4))
-        e2 = tuple(dq[i] - x2d[i] for i in range(4))
         s = tuple(dq[i] - xbar2[i] for i in range(4))
         m_hat, h_hat, d_nominal = self._nominal(q, dq)
         momentum = _mat_vec(m_hat, dq)

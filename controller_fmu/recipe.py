@@ -1,5 +1,4 @@
-"""The FuzzyDSCController and MotionReference FMUs for the exporter (registered in pyproject.toml, entry
-points ``fdsc.fmus``)."""
+"""The FuzzyDSCController and MotionReference FMUs for the exporter (registered in fmu_export/recipes.py)."""
 
 from __future__ import annotations
 
@@ -17,10 +16,11 @@ RECIPES = (
         table="controller_fmu.variables:CONTROLLER",
         sources=(
             "plant_fmu/native/dynamics_generated.c",
-            "plant_fmu/native/kinematics.c",
-            "controller_fmu/native/fdsc_message.c",
+            "fmu_support/native/common/kinematics.c",
+            "fmu_support/native/common/fdsc_message.c",
             "controller_fmu/native/robot.c",
             "controller_fmu/native/fuzzy.c",
+            "controller_fmu/native/dsc_core.c",
             "controller_fmu/native/dsc.c",
             "controller_fmu/native/observer_dsc.c",
             "controller_fmu/native/controller_model.c",
@@ -32,10 +32,10 @@ RECIPES = (
         packages=("controller_fmu", "plant_fmu", "fmu_support"),
         table="controller_fmu.variables:REFERENCE",
         sources=(
-            "plant_fmu/native/kinematics.c",
-            "controller_fmu/native/fdsc_message.c",
+            "fmu_support/native/common/kinematics.c",
+            "fmu_support/native/common/fdsc_message.c",
             "controller_fmu/native/robot.c",
-            "controller_fmu/native/csv_table.c",
+            "fmu_support/native/common/csv_table.c",
             "controller_fmu/native/reference.c",
             "controller_fmu/native/reference_model.c",
         ),

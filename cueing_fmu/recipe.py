@@ -1,4 +1,4 @@
-"""The MotionCueing FMU for the exporter (registered in pyproject.toml, entry points ``fdsc.fmus``)."""
+"""The MotionCueing FMU for the exporter (registered in fmu_export/recipes.py)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ RECIPES = (
         packages=("cueing_fmu", "plant_fmu", "fmu_support"),
         table="cueing_fmu.variables:MOTION_CUEING",
         sources=(
-            "plant_fmu/native/kinematics.c",
-            "controller_fmu/native/fdsc_message.c",
+            "fmu_support/native/common/kinematics.c",
+            "fmu_support/native/common/fdsc_message.c",
             "cueing_fmu/native/linear.c",
             "cueing_fmu/native/perception.c",
             "cueing_fmu/native/mpc.c",

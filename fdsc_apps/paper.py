@@ -23,7 +23,7 @@ from cosim.results import SimulationResult, error_summary, format_cell, statisti
 from cosim.ssp import load_ssp
 from cosim.sweep import run_sweep
 from fmu_export.paths import DEFAULT_SSP, FMU_DIR, NATIVE_SSP_NAME
-from plant_fmu.kinematics import inverse_kinematics
+from fmu_support.kinematics import inverse_kinematics
 from plant_fmu.parameters import PlatformParameters
 
 from .scenario import ERROR_COLUMNS, PAPER_FOLDER, paper_system

@@ -1,4 +1,4 @@
-"""The Platform4DOF FMU for the exporter (registered in pyproject.toml, entry points ``fdsc.fmus``)."""
+"""The Platform4DOF FMU for the exporter (registered in fmu_export/recipes.py)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ RECIPES = (
         table="plant_fmu.variables:PLATFORM",
         sources=(
             "plant_fmu/native/dynamics_generated.c",
-            "plant_fmu/native/kinematics.c",
+            "fmu_support/native/common/kinematics.c",
             "plant_fmu/native/platform.c",
             "plant_fmu/native/noise.c",
             "plant_fmu/native/model.c",

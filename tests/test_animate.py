@@ -20,7 +20,7 @@ from fdsc_apps.animate import Geometry, animate, caption, frame_rows, geometry_o
 from fdsc_apps.drive import driving_system, resolve_manoeuvre, run_drive
 from fdsc_apps.inprocess import run_in_process
 from fmu_export.build import build_ssp
-from plant_fmu.kinematics import inverse_kinematics, joint_positions
+from fmu_support.kinematics import inverse_kinematics, joint_positions
 
 DPI = 80
 SIZE = (512, 448)  # the default figure, 6.4 x 5.6 in at 80 dpi

@@ -13,7 +13,7 @@ import pytest
 from fmu_export.build import ROOT, bundled_modules, runtime_modules
 from fmu_export.recipes import RECIPES
 
-DEVELOPMENT_FILES = ("generate_dynamics.py", "reference_result.py")
+DEVELOPMENT_FILES = ("generate_dynamics.py", "generate_parameters.py", "reference_result.py")
 """Modules of the FMU packages that only the repository uses."""
 
 
@@ -61,7 +61,9 @@ def test_the_import_closure_follows_the_slaves_imports() -> None:
         "plant_fmu"
     ]
     assert not set(DEVELOPMENT_FILES) & names["plant_fmu"]
-    assert {"slave.py", "variables.py", "__init__.py"} == {p.name for p in plant["fmu_support"]}
+    assert {"slave.py", "variables.py", "kinematics.py", "__init__.py"} == {
+        p.name for p in plant["fmu_support"]
+    }
     assert {"dsc.py", "fuzzy.py", "reference.py"} <= {p.name for p in controller["controller_fmu"]}
     assert "fuzzy_dsc_controller_fmu.py" not in {p.name for p in reference["controller_fmu"]}
 

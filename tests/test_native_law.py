@@ -48,7 +48,7 @@ from plant_fmu.parameters import ROBOT_FIELDS, PlatformParameters
 from plant_fmu.platform import IntegratorSettings, PlatformSimulator
 
 SOURCES = [*CONTROLLER_SOURCES, "plant_fmu/native/platform.c", "plant_fmu/native/noise.c"]
-INCLUDES = ["controller_fmu/native", "plant_fmu/native", "fmu_support/native"]
+INCLUDES = ["controller_fmu/native", "plant_fmu/native", "fmu_support/native/common", "fmu_support/native"]
 N_RANDOM = 1500
 MESSAGE_SIZE = 1024
 
@@ -58,6 +58,7 @@ OUTPUT_VECTORS = ("u_unsaturated", "u", "e1", "e2", "F_ff", "xbar2", "x2d", "dx2
 
 LAYOUT_SOURCE = r"""
 #include <stddef.h>
+#include "dsc.h"
 #include "observer_dsc.h"
 #define F(type, field) offsetof(type, field)
 static const size_t LAYOUT[] = {
@@ -953,6 +954,7 @@ DRIVER_SOURCE = r"""
 /* Reads parameter sets and calls from stdin, prints every result as hex doubles (ASan/UBSan run). */
 #include <stdio.h>
 #include <string.h>
+#include "dsc.h"
 #include "observer_dsc.h"
 
 static int read_doubles(double *v, int n) {

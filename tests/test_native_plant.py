@@ -21,7 +21,8 @@ from pathlib import Path
 import pytest
 from native_helpers import CFLAGS, ROOT, SANITIZE, compile_shared, load
 
-from plant_fmu import dynamics, dynamics_generated, kinematics
+from fmu_support import kinematics
+from plant_fmu import dynamics, dynamics_generated
 from plant_fmu.dynamics import pack_parameters, pack_robot_parameters
 from plant_fmu.integrator import IntegrationError
 from plant_fmu.parameters import PlatformParameters
@@ -29,13 +30,13 @@ from plant_fmu.platform import IntegratorSettings, PlatformSimulator
 
 NATIVE = "plant_fmu/native"
 SOURCES = [
-    f"{NATIVE}/kinematics.c",
+    "fmu_support/native/common/kinematics.c",
     f"{NATIVE}/dynamics_generated.c",
     f"{NATIVE}/platform.c",
     f"{NATIVE}/noise.c",
     "fmu_support/native/fdsc_repr.c",
 ]
-INCLUDES = [NATIVE, "fmu_support/native"]
+INCLUDES = [NATIVE, "fmu_support/native/common", "fmu_support/native"]
 N_RANDOM = 2000
 MESSAGE_SIZE = 512
 

@@ -1,4 +1,4 @@
-"""The VehicleManoeuvre FMU for the exporter (registered in pyproject.toml, entry points ``fdsc.fmus``)."""
+"""The VehicleManoeuvre FMU for the exporter (registered in fmu_export/recipes.py)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ RECIPES = (
         packages=("vehicle_fmu", "fmu_support"),
         table="vehicle_fmu.variables:VEHICLE_MANOEUVRE",
         sources=(
-            "controller_fmu/native/fdsc_message.c",
-            "controller_fmu/native/csv_table.c",
+            "fmu_support/native/common/fdsc_message.c",
+            "fmu_support/native/common/csv_table.c",
             "vehicle_fmu/native/vehicle_parameters.c",
             "vehicle_fmu/native/single_track.c",
             "vehicle_fmu/native/manoeuvres.c",

@@ -3,7 +3,7 @@
  * are written as Python evaluates them (min(a, b) = b if b < a else a), sums start from 0.0 as Python
  * 3.11's sum() does, and ** is pow(). */
 #ifndef _POSIX_C_SOURCE
-#define _POSIX_C_SOURCE 200809L /* uselocale, for messages in the C locale (plant_message.h) */
+#define _POSIX_C_SOURCE 200809L /* uselocale, for messages in the C locale (fdsc_c_locale.h) */
 #endif
 #include "fdsc_fp.h"
 
@@ -11,8 +11,9 @@
 
 #include "dynamics_generated.h"
 #include "fdsc_repr.h"
+#include "plant_defaults.h"
 #include "kinematics.h"
-#include "plant_message.h"
+#include "fdsc_c_locale.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -31,70 +32,17 @@ static double py_min(double a, double b) { return b < a ? b : a; }
 
 /* ------------------------------------------------------------------ parameters (parameters.py) */
 
-static const char *const PARAMETER_NAMES[FDSC_PLATFORM_PARAMETER_COUNT] = {
-    "a",
-    "l0",
-    "l_min",
-    "l_max",
-    "m_p",
-    "m_2",
-    "m_dc",
-    "I_px",
-    "I_py",
-    "I_pz",
-    "I_gamma0",
-    "g",
-    "m_h",
-    "x_h",
-    "y_h",
-    "h_h",
-    "I_hx",
-    "I_hy",
-    "I_hz",
-    "weight_amplitude",
-    "weight_frequency",
-    "F_max",
-    "tau_max",
-    "k_stop",
-    "c_stop",
-};
-
-static const char *const PARAMETER_UNITS[FDSC_PLATFORM_PARAMETER_COUNT] = {
-    "m", "m", "m", "m",     "kg",    "kg",    "kg", "kg.m2", "kg.m2", "kg.m2", "kg.m2", "m/s2",  "kg",
-    "m", "m", "m", "kg.m2", "kg.m2", "kg.m2", "N",  "Hz",    "N",     "N.m",   "N/m",   "N.s/m",
-};
-
-static const size_t PARAMETER_OFFSETS[FDSC_PLATFORM_PARAMETER_COUNT] = {
-    offsetof(FdscPlatformParameters, a),
-    offsetof(FdscPlatformParameters, l0),
-    offsetof(FdscPlatformParameters, l_min),
-    offsetof(FdscPlatformParameters, l_max),
-    offsetof(FdscPlatformParameters, m_p),
-    offsetof(FdscPlatformParameters, m_2),
-    offsetof(FdscPlatformParameters, m_dc),
-    offsetof(FdscPlatformParameters, I_px),
-    offsetof(FdscPlatformParameters, I_py),
-    offsetof(FdscPlatformParameters, I_pz),
-    offsetof(FdscPlatformParameters, I_gamma0),
-    offsetof(FdscPlatformParameters, g),
-    offsetof(FdscPlatformParameters, m_h),
-    offsetof(FdscPlatformParameters, x_h),
-    offsetof(FdscPlatformParameters, y_h),
-    offsetof(FdscPlatformParameters, h_h),
-    offsetof(FdscPlatformParameters, I_hx),
-    offsetof(FdscPlatformParameters, I_hy),
-    offsetof(FdscPlatformParameters, I_hz),
-    offsetof(FdscPlatformParameters, weight_amplitude),
-    offsetof(FdscPlatformParameters, weight_frequency),
-    offsetof(FdscPlatformParameters, F_max),
-    offsetof(FdscPlatformParameters, tau_max),
-    offsetof(FdscPlatformParameters, k_stop),
-    offsetof(FdscPlatformParameters, c_stop),
-};
+static const char *const PARAMETER_NAMES[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLATFORM_PARAMETER_NAMES;
+static const char *const PARAMETER_UNITS[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLATFORM_PARAMETER_UNITS;
+static const size_t PARAMETER_OFFSETS[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLATFORM_PARAMETER_OFFSETS;
 
 /* parameters._POSITIVE and _NON_NEGATIVE, as indices, in their order */
-static const int POSITIVE[] = {0, 4, 5, 7, 8, 9, 10, 21, 22, 23, 3};
-static const int NON_NEGATIVE[] = {6, 11, 12, 16, 17, 18, 24, 19, 20, 2, 1};
+static const int POSITIVE[] = FDSC_PLATFORM_POSITIVE;
+static const int NON_NEGATIVE[] = FDSC_PLATFORM_NON_NEGATIVE;
+
+/* the packed vector of dynamics_generated.h has the generated header's length */
+typedef char fdsc_packed_parameter_count_check[FDSC_PACKED_PARAMETER_COUNT == FDSC_MODEL_PARAMETER_COUNT ? 1
+                                                                                                     : -1];
 
 const char *fdsc_platform_parameter_name(int index) {
     return index >= 0 && index < FDSC_PLATFORM_PARAMETER_COUNT ? PARAMETER_NAMES[index] : NULL;
@@ -112,31 +60,8 @@ static double parameter_value(const FdscPlatformParameters *params, int index) {
 }
 
 void fdsc_platform_parameters_default(FdscPlatformParameters *p) {
-    p->a = 0.5;
-    p->l0 = 0.5;
-    p->l_min = 0.25;
-    p->l_max = 0.75;
-    p->m_p = 30.0;
-    p->m_2 = 10.0;
-    p->m_dc = 3.0;
-    p->I_px = 3.6;
-    p->I_py = 3.6;
-    p->I_pz = 7.2;
-    p->I_gamma0 = 50.0;
-    p->g = 9.8;
-    p->m_h = 900.0 / 9.8; /* PERSON_WEIGHT_DEFAULT / G_DEFAULT */
-    p->x_h = 0.0;
-    p->y_h = 0.0;
-    p->h_h = 0.4;
-    p->I_hx = 8.0;
-    p->I_hy = 8.0;
-    p->I_hz = 3.0;
-    p->weight_amplitude = 0.0;
-    p->weight_frequency = 0.5;
-    p->F_max = 2000.0;
-    p->tau_max = 300.0;
-    p->k_stop = 1.0e6;
-    p->c_stop = 1.0e4;
+    static const FdscPlatformParameters DEFAULTS = FDSC_PLATFORM_PARAMETER_DEFAULTS;
+    *p = DEFAULTS;
 }
 
 /* parameters.validate_parameters */
@@ -147,99 +72,82 @@ int fdsc_platform_parameters_validate(const FdscPlatformParameters *p, char *mes
     for (i = 0; i < FDSC_PLATFORM_PARAMETER_COUNT; i++) {
         const double value = parameter_value(p, i);
         if (!isfinite(value)) {
-            FDSC_PLANT_FAIL(message, message_size, "%s must be finite, got %s", PARAMETER_NAMES[i],
-                            fdsc_repr(value, r1));
+            FDSC_FAIL(message, message_size, "%s must be finite, got %s", PARAMETER_NAMES[i],
+                      fdsc_repr(value, r1));
         }
     }
     for (k = 0; k < sizeof POSITIVE / sizeof POSITIVE[0]; k++) {
         const int index = POSITIVE[k];
         const double value = parameter_value(p, index);
         if (value <= 0.0) {
-            FDSC_PLANT_FAIL(message, message_size, "%s must be > 0 %s, got %s", PARAMETER_NAMES[index],
-                            PARAMETER_UNITS[index], fdsc_repr(value, r1));
+            FDSC_FAIL(message, message_size, "%s must be > 0 %s, got %s", PARAMETER_NAMES[index],
+                      PARAMETER_UNITS[index], fdsc_repr(value, r1));
         }
     }
     for (k = 0; k < sizeof NON_NEGATIVE / sizeof NON_NEGATIVE[0]; k++) {
         const int index = NON_NEGATIVE[k];
         const double value = parameter_value(p, index);
         if (value < 0.0) {
-            FDSC_PLANT_FAIL(message, message_size, "%s must be >= 0 %s, got %s", PARAMETER_NAMES[index],
-                            PARAMETER_UNITS[index], fdsc_repr(value, r1));
+            FDSC_FAIL(message, message_size, "%s must be >= 0 %s, got %s", PARAMETER_NAMES[index],
+                      PARAMETER_UNITS[index], fdsc_repr(value, r1));
         }
     }
     if (p->l_min >= p->l_max) {
-        FDSC_PLANT_FAIL(message, message_size, "l_min must be < l_max, got l_min=%s m, l_max=%s m",
-                        fdsc_repr(p->l_min, r1), fdsc_repr(p->l_max, r2));
+        FDSC_FAIL(message, message_size, "l_min must be < l_max, got l_min=%s m, l_max=%s m",
+                  fdsc_repr(p->l_min, r1), fdsc_repr(p->l_max, r2));
     }
     if (!(p->l_min <= p->l0 && p->l0 <= p->l_max)) {
-        FDSC_PLANT_FAIL(message, message_size, "l0 must lie in [l_min, l_max] = [%s, %s] m, got %s",
-                        fdsc_repr(p->l_min, r1), fdsc_repr(p->l_max, r2), fdsc_repr(p->l0, r3));
+        FDSC_FAIL(message, message_size, "l0 must lie in [l_min, l_max] = [%s, %s] m, got %s",
+                  fdsc_repr(p->l_min, r1), fdsc_repr(p->l_max, r2), fdsc_repr(p->l0, r3));
     }
     if (p->l_max - p->l_min >= 2.0 * sqrt(3.0) * p->a) {
-        FDSC_PLANT_FAIL(message, message_size,
-                        "a = %s m is too small for the stroke l_max - l_min = %s m "
-                        "(needs l_max - l_min < 2*sqrt(3)*a)",
-                        fdsc_repr(p->a, r1), fdsc_repr(p->l_max - p->l_min, r2));
+        FDSC_FAIL(message, message_size,
+                  "a = %s m is too small for the stroke l_max - l_min = %s m "
+                  "(needs l_max - l_min < 2*sqrt(3)*a)",
+                  fdsc_repr(p->a, r1), fdsc_repr(p->l_max - p->l_min, r2));
     }
     if (p->h_h < -1.0 || p->h_h > 3.0 || fabs(p->x_h) > 3.0 * p->a || fabs(p->y_h) > 3.0 * p->a) {
-        FDSC_PLANT_FAIL(message, message_size,
-                        "person centre of mass (%s, %s, %s) m lies outside the platform",
-                        fdsc_repr(p->x_h, r1), fdsc_repr(p->y_h, r2), fdsc_repr(p->h_h, r3));
+        FDSC_FAIL(message, message_size,
+                  "person centre of mass (%s, %s, %s) m lies outside the platform",
+                  fdsc_repr(p->x_h, r1), fdsc_repr(p->y_h, r2), fdsc_repr(p->h_h, r3));
     }
     if (p->m_h > 0.0 && p->weight_amplitude > p->m_h * p->g) {
-        FDSC_PLANT_FAIL(message, message_size,
-                        "weight_amplitude must not exceed the person's weight m_h*g = %.6g N, got %s",
-                        p->m_h * p->g, fdsc_repr(p->weight_amplitude, r1));
+        FDSC_FAIL(message, message_size,
+                  "weight_amplitude must not exceed the person's weight m_h*g = %.6g N, got %s",
+                  p->m_h * p->g, fdsc_repr(p->weight_amplitude, r1));
     }
     return 0;
 }
 
 /* dynamics.pack_parameters: P in PARAMETER_ORDER */
 void fdsc_platform_pack_parameters(const FdscPlatformParameters *p, double P[FDSC_MODEL_PARAMETER_COUNT]) {
-    P[FDSC_PARAM_A] = p->a;
-    P[FDSC_PARAM_M_P] = p->m_p;
-    P[FDSC_PARAM_M_2] = p->m_2;
-    P[FDSC_PARAM_M_DC] = p->m_dc;
-    P[FDSC_PARAM_I_PX] = p->I_px;
-    P[FDSC_PARAM_I_PY] = p->I_py;
-    P[FDSC_PARAM_I_PZ] = p->I_pz;
-    P[FDSC_PARAM_I_GAMMA0] = p->I_gamma0;
-    P[FDSC_PARAM_G] = p->g;
-    P[FDSC_PARAM_M_H] = p->m_h;
-    P[FDSC_PARAM_X_H] = p->x_h;
-    P[FDSC_PARAM_Y_H] = p->y_h;
-    P[FDSC_PARAM_H_H] = p->h_h;
-    P[FDSC_PARAM_I_HX] = p->I_hx;
-    P[FDSC_PARAM_I_HY] = p->I_hy;
-    P[FDSC_PARAM_I_HZ] = p->I_hz;
+    fdsc_platform_pack(p, P);
 }
 
 /* ------------------------------------------------------------------ integrator settings (platform.py) */
 
 void fdsc_integrator_settings_default(FdscIntegratorSettings *s) {
-    s->rtol = 1e-6;
-    s->atol = 1e-9;
-    s->integrator = FDSC_INTEGRATOR_BS32;
-    s->max_steps = 20000;
+    static const FdscIntegratorSettings DEFAULTS = FDSC_INTEGRATOR_SETTINGS_DEFAULTS;
+    *s = DEFAULTS;
 }
 
 /* IntegratorSettings.__post_init__ */
 int fdsc_integrator_settings_validate(const FdscIntegratorSettings *s, char *message, size_t message_size) {
     char r[FDSC_REPR_SIZE];
     if (!(isfinite(s->rtol) && s->rtol > 0.0)) {
-        FDSC_PLANT_FAIL(message, message_size, "rtol must be > 0 and finite, got %s", fdsc_repr(s->rtol, r));
+        FDSC_FAIL(message, message_size, "rtol must be > 0 and finite, got %s", fdsc_repr(s->rtol, r));
     }
     if (!(isfinite(s->atol) && s->atol > 0.0)) {
-        FDSC_PLANT_FAIL(message, message_size, "atol must be > 0 and finite, got %s", fdsc_repr(s->atol, r));
+        FDSC_FAIL(message, message_size, "atol must be > 0 and finite, got %s", fdsc_repr(s->atol, r));
     }
     if (s->rtol >= 1.0) {
-        FDSC_PLANT_FAIL(message, message_size, "rtol must be < 1, got %s", fdsc_repr(s->rtol, r));
+        FDSC_FAIL(message, message_size, "rtol must be < 1, got %s", fdsc_repr(s->rtol, r));
     }
     if (s->integrator != FDSC_INTEGRATOR_BS32 && s->integrator != FDSC_INTEGRATOR_DP54) {
-        FDSC_PLANT_FAIL(message, message_size, "integrator must be one of [0, 1], got %d", s->integrator);
+        FDSC_FAIL(message, message_size, "integrator must be one of [0, 1], got %d", s->integrator);
     }
     if (s->max_steps < 1) {
-        FDSC_PLANT_FAIL(message, message_size, "max_steps must be >= 1, got %d", s->max_steps);
+        FDSC_FAIL(message, message_size, "max_steps must be >= 1, got %d", s->max_steps);
     }
     return 0;
 }
@@ -256,16 +164,16 @@ int fdsc_solve_spd4(const double m[10], const double rhs[4], double x[4], char *
     double d1, d2, d3, d4, l21, l31, l41, u32, u42, l32, l42, u43, l43, y2, y3, y4, x1, x2, x3, x4;
     d1 = m11;
     if (!(d1 > PIVOT_TOLERANCE * fabs(m11)) || !(d1 < INFINITY)) {
-        FDSC_PLANT_FAIL(message, message_size, "matrix is not positive definite: pivot d1 = M11 = %s",
-                        fdsc_repr(d1, r1));
+        FDSC_FAIL(message, message_size, "matrix is not positive definite: pivot d1 = M11 = %s",
+                  fdsc_repr(d1, r1));
     }
     l21 = m12 / d1;
     l31 = m13 / d1;
     l41 = m14 / d1;
     d2 = m22 - l21 * m12;
     if (!(d2 > PIVOT_TOLERANCE * fabs(m22))) {
-        FDSC_PLANT_FAIL(message, message_size, "matrix is not positive definite: pivot d2 = %s (M22 = %s)",
-                        fdsc_repr(d2, r1), fdsc_repr(m22, r2));
+        FDSC_FAIL(message, message_size, "matrix is not positive definite: pivot d2 = %s (M22 = %s)",
+                  fdsc_repr(d2, r1), fdsc_repr(m22, r2));
     }
     u32 = m23 - l31 * m12;
     u42 = m24 - l41 * m12;
@@ -273,15 +181,15 @@ int fdsc_solve_spd4(const double m[10], const double rhs[4], double x[4], char *
     l42 = u42 / d2;
     d3 = m33 - l31 * m13 - l32 * u32;
     if (!(d3 > PIVOT_TOLERANCE * fabs(m33))) {
-        FDSC_PLANT_FAIL(message, message_size, "matrix is not positive definite: pivot d3 = %s (M33 = %s)",
-                        fdsc_repr(d3, r1), fdsc_repr(m33, r2));
+        FDSC_FAIL(message, message_size, "matrix is not positive definite: pivot d3 = %s (M33 = %s)",
+                  fdsc_repr(d3, r1), fdsc_repr(m33, r2));
     }
     u43 = m34 - l41 * m13 - l42 * u32;
     l43 = u43 / d3;
     d4 = m44 - l41 * m14 - l42 * u42 - l43 * u43;
     if (!(d4 > PIVOT_TOLERANCE * fabs(m44))) {
-        FDSC_PLANT_FAIL(message, message_size, "matrix is not positive definite: pivot d4 = %s (M44 = %s)",
-                        fdsc_repr(d4, r1), fdsc_repr(m44, r2));
+        FDSC_FAIL(message, message_size, "matrix is not positive definite: pivot d4 = %s (M44 = %s)",
+                  fdsc_repr(d4, r1), fdsc_repr(m44, r2));
     }
     y2 = b2 - l21 * b1;
     y3 = b3 - l31 * b1 - l32 * y2;
@@ -343,9 +251,9 @@ int fdsc_platform_person_weight(const FdscPlatform *platform, double t, double *
     if (p->weight_amplitude != 0.0) {
         const double angle = TWO_PI * p->weight_frequency * t;
         if (isinf(angle)) {
-            FDSC_PLANT_FAIL(message, message_size, "math domain error"); /* math.sin(inf) raises */
-        }
-        w += p->weight_amplitude * sin(angle);
+            FDSC_FAIL(message, message_size, "math domain error"); /* math.sin(inf) raises */
+  }
+  w += p->weight_amplitude * sin(angle);
     }
     *weight = w;
     return 0;
@@ -468,8 +376,8 @@ static int integrate(FdscPlatform *platform, double t0, const double y0[8], cons
         double err_sq = 0.0;
         double err;
         if (steps >= s->max_steps) {
-            FDSC_PLANT_FAIL(message, message_size, "more than %d integrator steps in [%s, %s] s",
-                            s->max_steps, fdsc_repr(t0, r1), fdsc_repr(t1, r2));
+            FDSC_FAIL(message, message_size, "more than %d integrator steps in [%s, %s] s",
+                      s->max_steps, fdsc_repr(t0, r1), fdsc_repr(t1, r2));
         }
         steps += 1;
         last = h >= remaining * (1.0 - 1e-12);
@@ -536,8 +444,8 @@ static int integrate(FdscPlatform *platform, double t0, const double y0[8], cons
         }
         err = sqrt(err_sq / 8.0); /* err_sq / n */
         if (!isfinite(err)) {
-            FDSC_PLANT_FAIL(message, message_size, "the state stopped being finite at t = %s s",
-                            fdsc_repr(t, r1));
+            FDSC_FAIL(message, message_size, "the state stopped being finite at t = %s s",
+                      fdsc_repr(t, r1));
         }
         if (err <= 1.0) {
             double factor;
@@ -553,8 +461,8 @@ static int integrate(FdscPlatform *platform, double t0, const double y0[8], cons
             platform->state.rejected += 1;
             h *= py_max(0.1, 0.9 * pow(err, exponent));
             if (h < h_min) {
-                FDSC_PLANT_FAIL(message, message_size, "step size fell below %.3g s at t = %s s", h_min,
-                                fdsc_repr(t, r1));
+                FDSC_FAIL(message, message_size, "step size fell below %.3g s at t = %s s", h_min,
+                          fdsc_repr(t, r1));
             }
         }
     }
@@ -599,17 +507,17 @@ int fdsc_platform_initialize_with_noise(FdscPlatform *platform, const FdscPlatfo
     }
     for (i = 0; i < STATE_SIZE; i++) {
         if (!isfinite(state[i])) {
-            FdscPlantLocale scope;
+            FdscCLocale scope;
             size_t used = 0;
             int k;
-            fdsc_plant_locale_enter(&scope);
+            fdsc_c_locale_enter(&scope);
             for (k = 0; k < STATE_SIZE; k++) { /* repr of the Python list */
                 used += (size_t)snprintf(list + used, sizeof list - used, "%s%s", k ? ", " : "[",
                                          fdsc_repr(state[k], r));
             }
-            fdsc_plant_locale_leave(&scope);
-            FDSC_PLANT_FAIL(message, message_size,
-                            "initial state must be 4 finite positions and 4 finite rates, got %s]", list);
+            fdsc_c_locale_leave(&scope);
+            FDSC_FAIL(message, message_size,
+                      "initial state must be 4 finite positions and 4 finite rates, got %s]", list);
         }
     }
     if (fdsc_forward_kinematics(params->a, params->l0, state[0], state[1], state[2], pose, message,
@@ -642,9 +550,9 @@ int fdsc_platform_check_initial_stroke(const FdscPlatformParameters *params, con
     for (i = 0; i < 3; i++) {
         const double length = q0[i];
         if (!(params->l_min <= length && length <= params->l_max)) {
-            FDSC_PLANT_FAIL(message, message_size, "l%d_0 = %s m lies outside the stroke [%s, %s] m", i + 1,
-                            fdsc_repr(length, r1), fdsc_repr(params->l_min, r2),
-                            fdsc_repr(params->l_max, r3));
+            FDSC_FAIL(message, message_size, "l%d_0 = %s m lies outside the stroke [%s, %s] m", i + 1,
+                      fdsc_repr(length, r1), fdsc_repr(params->l_min, r2),
+                      fdsc_repr(params->l_max, r3));
         }
     }
     return 0;
@@ -695,8 +603,8 @@ int fdsc_platform_step(FdscPlatform *platform, double dt, char *message, size_t 
     double h = state->h;
     int i;
     if (!(isfinite(dt) && dt > 0.0)) {
-        FDSC_PLANT_FAIL(message, message_size, "step size must be > 0 s and finite, got %s",
-                        fdsc_repr(dt, r));
+        FDSC_FAIL(message, message_size, "step size must be > 0 s and finite, got %s",
+                  fdsc_repr(dt, r));
     }
     memcpy(contacts, state->in_contact, sizeof contacts);
     hits = state->end_stop_hits;
@@ -705,15 +613,15 @@ int fdsc_platform_step(FdscPlatform *platform, double dt, char *message, size_t 
         integrate(platform, state->t, state->y, k0, state->t + dt, state->h, y, &h, inner, sizeof inner)) {
         memcpy(state->in_contact, contacts, sizeof contacts);
         state->end_stop_hits = hits;
-        FDSC_PLANT_FAIL(message, message_size, "plant integration failed at t = %s s: %s",
-                        fdsc_repr(state->t, r), inner);
+        FDSC_FAIL(message, message_size, "plant integration failed at t = %s s: %s",
+                  fdsc_repr(state->t, r), inner);
     }
     for (i = 0; i < STATE_SIZE; i++) {
         if (!isfinite(y[i])) {
             memcpy(state->in_contact, contacts, sizeof contacts);
             state->end_stop_hits = hits;
-            FDSC_PLANT_FAIL(message, message_size, "plant state is not finite after t = %s s",
-                            fdsc_repr(state->t, r));
+            FDSC_FAIL(message, message_size, "plant state is not finite after t = %s s",
+                      fdsc_repr(state->t, r));
         }
     }
     memcpy(state->y, y, sizeof y);
