@@ -19,10 +19,11 @@ run: $(STAMP)
 
 # the suite on every core (pytest-xdist; a module's tests stay on one worker, so its fixtures run once)
 PYTEST_XDIST ?= -n auto --dist loadscope
+PYTEST_REPORT ?= --durations=25
 
 test: $(STAMP)
 	$(BIN)/fdsc build
-	$(BIN)/python -m pytest -q $(PYTEST_XDIST)
+	$(BIN)/python -m pytest -q $(PYTEST_XDIST) $(PYTEST_REPORT)
 
 # the suite without the slow tests and those that run another tool (libcosim, a C host, valgrind...)
 test-fast: $(STAMP)
