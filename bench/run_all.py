@@ -36,6 +36,7 @@ SCRIPTS = (
     "native_speed",
     "controller_robustness",
     "driving_cueing",
+    "whole_process",
 )
 """bench/long_run.py (1 hour of simulated time, ~11 min) runs on its own."""
 RESULTS = BENCH / "RESULTS.md"
