@@ -383,10 +383,9 @@ class Fmi2Instance(FmuInstance):
         self.check(0, "fmi2SetFMUstate", t)
 
     def native_handles(self) -> dict[str, int]:
-        handles = {"component": ctypes.cast(self._handle, ctypes.c_void_p).value or 0}
-        for kind in ("DoStep", "GetReal", "SetReal", "GetInteger", "SetInteger", "GetBoolean", "SetBoolean"):
-            handles[f"fmi2{kind}"] = ctypes.cast(self.functions[f"fmi2{kind}"], ctypes.c_void_p).value or 0
-        return handles
+        return _native_handles(
+            self, ("GetReal", "SetReal", "GetInteger", "SetInteger", "GetBoolean", "SetBoolean")
+        )
 
 
 _FMI3_NAMES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
@@ -468,15 +467,19 @@ class Fmi3Instance(FmuInstance):
         if status > 1 or self.error_logged:
             self.check(status, "fmi3DoStep", t)
         if self._flags[1].value:
-            text = self.log_text()
-            raise MasterError(
-                f"{self.name}: fmi3DoStep asked to terminate the simulation at t = {t:.9g} s: "
-                f"{text or 'no log message'}",
-                instance=self.name,
-                call="fmi3DoStep",
-                time=t,
-                log_text=text,
-            )
+            raise self.termination_error(t)
+
+    def termination_error(self, t: float) -> MasterError:
+        """The error of an ``fmi3DoStep`` from ``t`` [s] that set ``terminateSimulation``."""
+        text = self.log_text()
+        return MasterError(
+            f"{self.name}: fmi3DoStep asked to terminate the simulation at t = {t:.9g} s: "
+            f"{text or 'no log message'}",
+            instance=self.name,
+            call="fmi3DoStep",
+            time=t,
+            log_text=text,
+        )
 
     def save_state(self, t: float) -> bytes:
         blob = b""
@@ -503,7 +506,24 @@ class Fmi3Instance(FmuInstance):
         self.call("fmi3SetFMUState", t, restore)
 
     def native_handles(self) -> dict[str, int]:
-        raise NotImplementedError("the compiled stepping loop calls FMI 2.0 functions only")
+        return _native_handles(
+            self, ("GetFloat64", "SetFloat64", "GetInt32", "SetInt32", "GetBoolean", "SetBoolean")
+        )
+
+
+def _native_handles(instance: Fmi2Instance | Fmi3Instance, kinds: tuple[str, ...]) -> dict[str, int]:
+    """The instance handle, the ``DoStep`` the Python path calls (:attr:`do_step_function`) and the get/set
+    functions ``kinds``, as addresses (``component``, ``fmi2DoStep`` / ``fmi3DoStep``, ...)."""
+    prefix = instance.prefix
+    handles = {
+        "component": ctypes.cast(instance._handle, ctypes.c_void_p).value or 0,
+        f"{prefix}DoStep": ctypes.cast(instance.do_step_function, ctypes.c_void_p).value or 0,
+    }
+    for kind in kinds:
+        handles[f"{prefix}{kind}"] = (
+            ctypes.cast(instance.functions[f"{prefix}{kind}"], ctypes.c_void_p).value or 0
+        )
+    return handles
 
 
 INSTANCE_TYPES: dict[str, type[FmuInstance]] = {"2.0": Fmi2Instance, "3.0": Fmi3Instance}

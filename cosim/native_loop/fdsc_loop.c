@@ -1,5 +1,6 @@
 /* The compiled stepping loop of cosim.native_loop: a chunk of communication steps of a wired system of
- * FMI 2.0 co-simulation FMUs, through the fmi2 functions of the instances the master loaded with fmpy.
+ * FMI 2.0 and FMI 3.0 co-simulation FMUs (either, or both mixed), through the fmi2/fmi3 functions of the
+ * instances the master loaded with fmpy.
  *
  * It runs the plan the Python coupling (cosim/couplings.py) would run, operation by operation: every FMU
  * whose point it is steps (Coupling.step_all), then the coupling's exchange after the step as a list of
@@ -8,9 +9,11 @@
  * through the same buffers the Python path uses, with the same arithmetic (factor * value + offset, two
  * roundings: fdsc_fp.h), so its results equal the Python master's bit for bit.
  *
- * A call fails as in FmuInstance.check: a status worse than fmi2Warning, or an error the FMU logged (the
+ * A call fails as in FmuInstance.check: a status worse than warning, or an error the FMU logged (the
  * host's logger callback sets the instance's error flag). The loop stops there and reports the instance,
  * the call and the communication point; the Python side raises the MasterError the Python path raises.
+ * An fmi3DoStep that passes that check but sets terminateSimulation stops the loop too
+ * (FDSC_LOOP_TERMINATED), as Fmi3Instance.do_step does; its other flags are ignored there as well.
  *
  * C99, libc only. Nothing here is global or static mutable: the plan and the outcome belong to the caller.
  */
@@ -21,6 +24,7 @@
 #include <time.h>
 
 #include "fmi2FunctionTypes.h"
+#include "fmi3FunctionTypes.h"
 
 #if defined(__GNUC__)
 #define FDSC_LOOP_EXPORT __attribute__((visibility("default")))
@@ -28,49 +32,63 @@
 #define FDSC_LOOP_EXPORT
 #endif
 
-#define FDSC_LOOP_ABI_VERSION 1
+#define FDSC_LOOP_ABI_VERSION 2
 
-/* element type of a buffer */
-enum { FDSC_LOOP_REAL = 0, FDSC_LOOP_INTEGER = 1 }; /* double, int (fmi2Integer and fmi2Boolean) */
+/* element type of a buffer: double (fmi2Real, fmi3Float64), int (fmi2Integer, fmi2Boolean, fmi3Int32),
+ * one byte (fmi3Boolean, read and written as unsigned char); and of a copy, both sides' types */
+enum {
+    FDSC_LOOP_REAL = 0,
+    FDSC_LOOP_INTEGER = 1,
+    FDSC_LOOP_BOOLEAN = 2,
+    FDSC_LOOP_INTEGER_TO_BOOLEAN = 3, /* copy only: an fmi2Boolean into an fmi3Boolean (numpy: v != 0) */
+    FDSC_LOOP_BOOLEAN_TO_INTEGER = 4 /* copy only: an fmi3Boolean into an fmi2Boolean (numpy: the byte) */
+};
 
-/* the fmi2 call of a port */
+/* the fmi2/fmi3 call of a port */
 enum {
     FDSC_LOOP_GET_REAL = 0,
     FDSC_LOOP_SET_REAL = 1,
     FDSC_LOOP_GET_INTEGER = 2,
     FDSC_LOOP_SET_INTEGER = 3,
     FDSC_LOOP_GET_BOOLEAN = 4,
-    FDSC_LOOP_SET_BOOLEAN = 5
+    FDSC_LOOP_SET_BOOLEAN = 5,
+    FDSC_LOOP_GET_FLOAT64 = 6,
+    FDSC_LOOP_SET_FLOAT64 = 7,
+    FDSC_LOOP_GET_INT32 = 8,
+    FDSC_LOOP_SET_INT32 = 9,
+    FDSC_LOOP_GET_BOOLEAN3 = 10,
+    FDSC_LOOP_SET_BOOLEAN3 = 11
 };
 
 /* operation codes */
 enum { FDSC_LOOP_STEP = 0, FDSC_LOOP_TRANSFER = 1, FDSC_LOOP_COPY = 2 };
 
 /* what fdsc_loop_advance returns */
-enum { FDSC_LOOP_DONE = 0, FDSC_LOOP_FAILED = 1, FDSC_LOOP_BAD_PLAN = 2 };
+enum { FDSC_LOOP_DONE = 0, FDSC_LOOP_FAILED = 1, FDSC_LOOP_BAD_PLAN = 2, FDSC_LOOP_TERMINATED = 3 };
 
 /* a function pointer of any type (ISO C converts between function pointer types, not to void *) */
 typedef void (*FdscLoopFunction)(void);
 
 typedef struct {
-    fmi2Component component;
-    FdscLoopFunction do_step; /* fmi2DoStepTYPE * */
+    void *component; /* fmi2Component or fmi3Instance */
+    FdscLoopFunction do_step; /* fmi2DoStepTYPE * or fmi3DoStepTYPE * */
     const int *error_logged; /* nonzero once the instance logged a message with status error or worse */
-    double step_time; /* [s] spent in fmi2DoStep, accumulated */
+    double step_time; /* [s] spent in fmi2DoStep / fmi3DoStep, accumulated */
     double io_time; /* [s] spent in the get/set calls, accumulated */
+    int fmi3; /* nonzero: an FMI 3.0 instance (do_step is fmi3DoStep) */
 } FdscLoopInstance;
 
 typedef struct {
     int instance;
-    int call; /* FDSC_LOOP_GET_REAL ... */
-    FdscLoopFunction function; /* the fmi2Get/Set function of the instance */
-    const fmi2ValueReference *value_references;
+    int call; /* FDSC_LOOP_GET_REAL ... FDSC_LOOP_SET_BOOLEAN3 */
+    FdscLoopFunction function; /* the fmi2Get/Set or fmi3Get/Set function of the instance */
+    const fmi2ValueReference *value_references; /* fmi3ValueReference is the same type (the ABI check) */
     size_t size;
-    void *values; /* double[] or int[] */
+    void *values; /* double[], int[] or fmi3Boolean[] */
 } FdscLoopPort;
 
 typedef struct {
-    int type; /* FDSC_LOOP_REAL or FDSC_LOOP_INTEGER, both sides */
+    int type; /* FDSC_LOOP_REAL, _INTEGER, _BOOLEAN (both sides), _INTEGER_TO_BOOLEAN, _BOOLEAN_TO_INTEGER */
     const void *source;
     const int *source_indices;
     void *target;
@@ -124,8 +142,8 @@ typedef struct {
     long long position; /* the last point reached (Coupling.position) */
     long long rows; /* rows recorded: in, the recorder's count; out, the new count */
     int status; /* of the failed call */
-    int instance; /* that failed */
-    int port; /* the failed port, -1: fmi2DoStep */
+    int instance; /* that failed (or asked to terminate) */
+    int port; /* the failed port, -1: fmi2DoStep / fmi3DoStep */
     long long point; /* the failed call ran at t = start_time + point * step */
 } FdscLoopOutcome;
 
@@ -133,9 +151,10 @@ FDSC_LOOP_EXPORT int fdsc_loop_abi(size_t *sizes, size_t n);
 FDSC_LOOP_EXPORT int fdsc_loop_advance(const FdscLoopPlan *plan, long long k, long long count,
                                        FdscLoopOutcome *outcome);
 
-/* ABI check for the ctypes side: the version, then the sizes of the structures (in declaration order) */
+/* ABI check for the ctypes side: the version, then the sizes of the structures (in declaration order),
+ * of a value reference (FMI 2.0, FMI 3.0) and of an fmi3Boolean */
 int fdsc_loop_abi(size_t *sizes, size_t n) {
-    size_t all[8];
+    size_t all[10];
     size_t i;
     all[0] = sizeof(FdscLoopInstance);
     all[1] = sizeof(FdscLoopPort);
@@ -145,7 +164,9 @@ int fdsc_loop_abi(size_t *sizes, size_t n) {
     all[5] = sizeof(FdscLoopPlan);
     all[6] = sizeof(FdscLoopOutcome);
     all[7] = sizeof(fmi2ValueReference);
-    for (i = 0; i < n && i < 8; i++) {
+    all[8] = sizeof(fmi3ValueReference);
+    all[9] = sizeof(fmi3Boolean);
+    for (i = 0; i < n && i < 10; i++) {
         sizes[i] = all[i];
     }
     return FDSC_LOOP_ABI_VERSION;
@@ -163,7 +184,7 @@ static double now(int timing) {
 #endif
 }
 
-static fmi2Status call_port(const FdscLoopPort *port, fmi2Component component) {
+static int call_port(const FdscLoopPort *port, void *component) {
     switch (port->call) {
     case FDSC_LOOP_GET_REAL:
         return ((fmi2GetRealTYPE *)port->function)(component, port->value_references, port->size,
@@ -180,10 +201,46 @@ static fmi2Status call_port(const FdscLoopPort *port, fmi2Component component) {
     case FDSC_LOOP_GET_BOOLEAN:
         return ((fmi2GetBooleanTYPE *)port->function)(component, port->value_references, port->size,
                                                       (fmi2Boolean *)port->values);
-    default:
+    case FDSC_LOOP_SET_BOOLEAN:
         return ((fmi2SetBooleanTYPE *)port->function)(component, port->value_references, port->size,
                                                       (const fmi2Boolean *)port->values);
+    /* FMI 3.0: nValues after the values, one value per variable (scalars) */
+    case FDSC_LOOP_GET_FLOAT64:
+        return ((fmi3GetFloat64TYPE *)port->function)(component, port->value_references, port->size,
+                                                      (fmi3Float64 *)port->values, port->size);
+    case FDSC_LOOP_SET_FLOAT64:
+        return ((fmi3SetFloat64TYPE *)port->function)(component, port->value_references, port->size,
+                                                      (const fmi3Float64 *)port->values, port->size);
+    case FDSC_LOOP_GET_INT32:
+        return ((fmi3GetInt32TYPE *)port->function)(component, port->value_references, port->size,
+                                                    (fmi3Int32 *)port->values, port->size);
+    case FDSC_LOOP_SET_INT32:
+        return ((fmi3SetInt32TYPE *)port->function)(component, port->value_references, port->size,
+                                                    (const fmi3Int32 *)port->values, port->size);
+    case FDSC_LOOP_GET_BOOLEAN3:
+        return ((fmi3GetBooleanTYPE *)port->function)(component, port->value_references, port->size,
+                                                      (fmi3Boolean *)port->values, port->size);
+    default:
+        return ((fmi3SetBooleanTYPE *)port->function)(component, port->value_references, port->size,
+                                                      (const fmi3Boolean *)port->values, port->size);
     }
+}
+
+/* One fmi2DoStep or fmi3DoStep; *terminate: the FMU asked to end the simulation (FMI 3.0). */
+static int do_step(const FdscLoopInstance *instance, double t, double step, int *terminate) {
+    if (instance->fmi3) {
+        fmi3Boolean event_handling_needed = fmi3False;
+        fmi3Boolean terminate_simulation = fmi3False;
+        fmi3Boolean early_return = fmi3False;
+        fmi3Float64 last_successful_time = 0.0;
+        int status = ((fmi3DoStepTYPE *)instance->do_step)(instance->component, t, step, fmi3True,
+                                                           &event_handling_needed, &terminate_simulation,
+                                                           &early_return, &last_successful_time);
+        *terminate = terminate_simulation ? 1 : 0;
+        return status;
+    }
+    *terminate = 0;
+    return ((fmi2DoStepTYPE *)instance->do_step)(instance->component, t, step, fmi2True);
 }
 
 static void copy_values(const FdscLoopCopy *copy) {
@@ -193,6 +250,30 @@ static void copy_values(const FdscLoopCopy *copy) {
         int *target = (int *)copy->target;
         for (i = 0; i < copy->size; i++) {
             target[copy->target_indices[i]] = source[copy->source_indices[i]];
+        }
+        return;
+    }
+    if (copy->type == FDSC_LOOP_BOOLEAN) {
+        const unsigned char *source = (const unsigned char *)copy->source;
+        unsigned char *target = (unsigned char *)copy->target;
+        for (i = 0; i < copy->size; i++) {
+            target[copy->target_indices[i]] = source[copy->source_indices[i]];
+        }
+        return;
+    }
+    if (copy->type == FDSC_LOOP_INTEGER_TO_BOOLEAN) {
+        const int *source = (const int *)copy->source;
+        unsigned char *target = (unsigned char *)copy->target;
+        for (i = 0; i < copy->size; i++) {
+            target[copy->target_indices[i]] = (unsigned char)(source[copy->source_indices[i]] != 0);
+        }
+        return;
+    }
+    if (copy->type == FDSC_LOOP_BOOLEAN_TO_INTEGER) {
+        const unsigned char *source = (const unsigned char *)copy->source;
+        int *target = (int *)copy->target;
+        for (i = 0; i < copy->size; i++) {
+            target[copy->target_indices[i]] = (int)source[copy->source_indices[i]];
         }
         return;
     }
@@ -213,7 +294,7 @@ static void copy_values(const FdscLoopCopy *copy) {
     }
 }
 
-/* Run the operations of one point; 0, or FDSC_LOOP_FAILED with the failure in outcome. */
+/* Run the operations of one point; 0, or FDSC_LOOP_FAILED / FDSC_LOOP_TERMINATED with the call in outcome. */
 static int run_ops(const FdscLoopPlan *plan, const FdscLoopOp *ops, size_t n_ops, long long point, double t,
                    FdscLoopOutcome *outcome) {
     size_t i;
@@ -230,29 +311,31 @@ static int run_ops(const FdscLoopPlan *plan, const FdscLoopOp *ops, size_t n_ops
         } else if (op->code == FDSC_LOOP_STEP) {
             FdscLoopInstance *instance = &plan->instances[op->first];
             double started = now(plan->timing);
-            fmi2Status status =
-                ((fmi2DoStepTYPE *)instance->do_step)(instance->component, t, op->step, fmi2True);
+            int terminate;
+            int status = do_step(instance, t, op->step, &terminate);
             if (plan->timing) {
                 instance->step_time += now(1) - started;
             }
-            if (status > fmi2Warning || *instance->error_logged) {
-                outcome->status = (int)status;
+            if (status > fmi2Warning || *instance->error_logged || terminate) {
+                /* a failed call first, as in Fmi3Instance.do_step: then the request to terminate */
+                int failed = status > fmi2Warning || *instance->error_logged;
+                outcome->status = status;
                 outcome->instance = op->first;
                 outcome->port = -1;
                 outcome->point = point;
-                return FDSC_LOOP_FAILED;
+                return failed ? FDSC_LOOP_FAILED : FDSC_LOOP_TERMINATED;
             }
         } else {
             const FdscLoopPort *first = &plan->ports[op->first];
             FdscLoopInstance *instance = &plan->instances[first->instance];
             double started = now(plan->timing);
             for (j = 0; j < op->count; j++) {
-                fmi2Status status = call_port(first + j, instance->component);
+                int status = call_port(first + j, instance->component);
                 if (status > fmi2Warning || *instance->error_logged) {
                     if (plan->timing) {
                         instance->io_time += now(1) - started;
                     }
-                    outcome->status = (int)status;
+                    outcome->status = status;
                     outcome->instance = first->instance;
                     outcome->port = op->first + j;
                     outcome->point = point;
@@ -275,6 +358,11 @@ static void record_row(const FdscLoopPlan *plan, double *row, double time) {
         const FdscLoopRecord *record = &plan->records[r];
         if (record->type == FDSC_LOOP_INTEGER) {
             const int *source = (const int *)record->source;
+            for (i = 0; i < record->size; i++) {
+                row[record->columns[i]] = (double)source[record->source_indices[i]];
+            }
+        } else if (record->type == FDSC_LOOP_BOOLEAN) {
+            const unsigned char *source = (const unsigned char *)record->source;
             for (i = 0; i < record->size; i++) {
                 row[record->columns[i]] = (double)source[record->source_indices[i]];
             }

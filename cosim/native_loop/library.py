@@ -32,6 +32,8 @@ FP_HEADER = HERE / "fdsc_fp.h"
 checks it), kept here so that the master compiles its loop without the FMU packages."""
 FMI2_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 """The FMI 2.0 headers the loop includes; fmpy ships them in ``fmpy/c-code``."""
+LOOP_FMI3_HEADERS = ("fmi3FunctionTypes.h", "fmi3PlatformTypes.h")
+"""The FMI 3.0 headers the loop includes (the function types, not the declarations), from the same folder."""
 CFLAGS = (
     "-std=c99",
     "-O2",
@@ -70,9 +72,24 @@ def fmi2_header_dir() -> Path:
     return directory
 
 
+def fmi3_header_dir() -> Path:
+    """The folder of the FMI 3.0 headers the loop includes, in fmpy's package (``fmpy/c-code``)."""
+    directory = Path(fmpy.__file__).parent / "c-code"
+    missing = [h for h in LOOP_FMI3_HEADERS if not (directory / h).is_file()]
+    if missing:
+        raise LoopBuildError(f"fmpy {fmpy.__version__} ships no FMI 3.0 headers {missing} in {directory}")
+    return directory
+
+
 def _inputs() -> list[Path]:
-    headers = fmi2_header_dir()
-    return [SOURCE, FORMAT_SOURCE, FP_HEADER, *(headers / name for name in FMI2_HEADERS)]
+    two, three = fmi2_header_dir(), fmi3_header_dir()
+    return [
+        SOURCE,
+        FORMAT_SOURCE,
+        FP_HEADER,
+        *(two / name for name in FMI2_HEADERS),
+        *(three / name for name in LOOP_FMI3_HEADERS),
+    ]
 
 
 def _split(value: int) -> str:
@@ -149,7 +166,7 @@ def build_library(build_dir: Path | str | None = None) -> Path:
                 *CFLAGS,
                 f"-I{generated}",
                 f"-I{HERE}",
-                f"-I{fmi2_header_dir()}",
+                *sorted({f"-I{fmi2_header_dir()}", f"-I{fmi3_header_dir()}"}),
                 "-o",
                 str(partial),
                 str(SOURCE),

@@ -4,13 +4,14 @@
 subclass whose ``advance`` hands the plan of the Python coupling to ``fdsc_loop.c``: the steps of
 :meth:`Coupling.step_all`, the coupling's :meth:`~cosim.couplings.Coupling.exchange_program` (the copies
 and batched get/set calls of ``exchange_after_step``, as data) and the recorder's plan, over the very port
-buffers, value references and fmi2 functions of the instances fmpy loaded. Initialization, ``start``,
+buffers, value references and fmi2/fmi3 functions of the instances fmpy loaded. Initialization, ``start``,
 checkpoints and pacing stay in Python; the master calls ``advance`` chunk by chunk as before.
 
-:func:`compiled_problem` says why a system cannot use it (None: it can): every FMU must be an FMI 2.0
-instance that needs no execution tool (a native FMU, not a pythonfmu one), and the coupling must express
-its exchange as a program. A failed call raises the :class:`~cosim.errors.MasterError` of the Python path
-(same instance, call, time, text), with the rows recorded before it kept.
+:func:`compiled_problem` says why a system cannot use it (None: it can): every FMU must be an FMI 2.0 or
+FMI 3.0 instance (the two may be mixed) that needs no execution tool (a native FMU, not a pythonfmu one),
+and the coupling must express its exchange as a program. A failed call raises the
+:class:`~cosim.errors.MasterError` of the Python path (same instance, call, time, text), with the rows
+recorded before it kept; so does an ``fmi3DoStep`` that asks to terminate the simulation.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..couplings import Coupling, Operation
-from ..instance import Fmi2Instance, FmuInstance, Port
+from ..instance import Fmi2Instance, Fmi3Instance, FmuInstance, Port
 from ..recorder import Recorder
 from ..wiring import CopyPlan
 from .library import load_library
@@ -35,7 +36,10 @@ _c_int, _c_double, _c_size, _c_void, _c_long = (
     ctypes.c_longlong,
 )
 
-REAL, INTEGER = 0, 1
+REAL, INTEGER, BOOLEAN = 0, 1, 2
+"""Buffer types: float64, int32 (FMI 2.0 Integer and Boolean, FMI 3.0 Int32), one byte (fmi3Boolean)."""
+INTEGER_TO_BOOLEAN, BOOLEAN_TO_INTEGER = 3, 4
+"""Copies between the two Boolean buffers (an FMI 2.0 Boolean output into an FMI 3.0 input, and back)."""
 CALLS = {
     "fmi2GetReal": 0,
     "fmi2SetReal": 1,
@@ -43,10 +47,16 @@ CALLS = {
     "fmi2SetInteger": 3,
     "fmi2GetBoolean": 4,
     "fmi2SetBoolean": 5,
+    "fmi3GetFloat64": 6,
+    "fmi3SetFloat64": 7,
+    "fmi3GetInt32": 8,
+    "fmi3SetInt32": 9,
+    "fmi3GetBoolean": 10,
+    "fmi3SetBoolean": 11,
 }
 STEP, TRANSFER, COPY = 0, 1, 2
-DONE, FAILED, BAD_PLAN = 0, 1, 2
-ABI_VERSION = 1
+DONE, FAILED, BAD_PLAN, TERMINATED = 0, 1, 2, 3
+ABI_VERSION = 2
 MAX_C_STEPS = 50_000
 """Communication steps per C call at most (a fraction of a second with native FMUs)."""
 
@@ -58,6 +68,7 @@ class _Instance(ctypes.Structure):
         ("error_logged", _c_void),
         ("step_time", _c_double),
         ("io_time", _c_double),
+        ("fmi3", _c_int),
     ]
 
 
@@ -150,9 +161,13 @@ def _bind(library: ctypes.CDLL) -> Any:
     abi = library.fdsc_loop_abi
     abi.argtypes = [ctypes.POINTER(_c_size), _c_size]
     abi.restype = _c_int
-    sizes = (_c_size * 8)()
-    version = abi(sizes, 8)
-    expected = [ctypes.sizeof(s) for s in _STRUCTURES] + [ctypes.sizeof(ctypes.c_uint)]
+    sizes = (_c_size * 10)()
+    version = abi(sizes, 10)
+    expected = [ctypes.sizeof(s) for s in _STRUCTURES] + [
+        ctypes.sizeof(ctypes.c_uint),  # fmi2ValueReference
+        ctypes.sizeof(ctypes.c_uint),  # fmi3ValueReference
+        ctypes.sizeof(ctypes.c_bool),  # fmi3Boolean
+    ]
     if version != ABI_VERSION or list(sizes) != expected:
         raise RuntimeError(
             f"the stepping loop library does not match cosim.native_loop: version {version}, structure "
@@ -173,14 +188,29 @@ def _buffer_type(view: np.ndarray) -> int:
         return REAL
     if view.dtype == np.int32:
         return INTEGER
-    raise TypeError(f"the stepping loop moves float64 and int32 buffers, not {view.dtype}")
+    if view.dtype == np.bool_:
+        return BOOLEAN
+    raise TypeError(f"the stepping loop moves float64, int32 and bool buffers, not {view.dtype}")
+
+
+_COPY_TYPES = {
+    (REAL, REAL): REAL,
+    (INTEGER, INTEGER): INTEGER,
+    (BOOLEAN, BOOLEAN): BOOLEAN,
+    (INTEGER, BOOLEAN): INTEGER_TO_BOOLEAN,
+    (BOOLEAN, INTEGER): BOOLEAN_TO_INTEGER,
+}
+"""The C copy per (source buffer type, target buffer type): numpy's casts (``v != 0`` into a bool)."""
 
 
 def compiled_problem(instances: Mapping[str, FmuInstance], coupling: type[Coupling]) -> str | None:
     """Why the system of ``instances`` coupled by ``coupling`` cannot use the compiled loop (None: it can)."""
     for name, instance in instances.items():
-        if not isinstance(instance, Fmi2Instance):
-            return f"{name} is an FMI {instance.fmi_version} instance (the loop calls FMI 2.0 functions)"
+        if not isinstance(instance, (Fmi2Instance, Fmi3Instance)):
+            return (
+                f"{name} is an FMI {instance.fmi_version} instance of {type(instance).__name__} (the loop "
+                "calls the functions of Fmi2Instance and Fmi3Instance)"
+            )
         if instance.info.model_description.coSimulation.needsExecutionTool:
             return f"{name} needs an execution tool (a Python FMU); the loop gains nothing there"
     if coupling.advance is not Coupling.advance or coupling.step_all is not Coupling.step_all:
@@ -266,9 +296,12 @@ class NativeLoop:
     def _copy_plan(self, plan: CopyPlan) -> int:
         first = len(self._copies)
         for source_view, source_indices, target_view, target_indices, factor, offset in plan:
-            kind = _buffer_type(source_view)
-            if _buffer_type(target_view) != kind or (factor is not None and kind != REAL):
-                raise TypeError("the stepping loop copies between buffers of one type (Real for a factor)")
+            kind = _COPY_TYPES.get((_buffer_type(source_view), _buffer_type(target_view)))
+            if kind is None or (factor is not None and kind != REAL):
+                raise TypeError(
+                    "the stepping loop copies between buffers of one type or between the two Boolean buffers "
+                    f"(Real for a factor), not {source_view.dtype} -> {target_view.dtype}"
+                )
             source_index = np.ascontiguousarray(source_indices, dtype=np.int32)
             target_index = np.ascontiguousarray(target_indices, dtype=np.int32)
             arrays: list[np.ndarray] = [source_index, target_index]
@@ -310,7 +343,12 @@ class NativeLoop:
             if not handles["component"]:
                 raise RuntimeError(f"{instance.name} is not instantiated")
             self.c_instances[i] = _Instance(
-                handles["component"], handles["fmi2DoStep"], ctypes.addressof(instance.error_flag), 0.0, 0.0
+                handles["component"],
+                handles[f"{instance.prefix}DoStep"],
+                ctypes.addressof(instance.error_flag),
+                0.0,
+                0.0,
+                int(instance.prefix == "fmi3"),
             )
 
     def _bind_recorder(self, recorder: Recorder) -> None:
@@ -361,10 +399,14 @@ class NativeLoop:
             entry.step_time = entry.io_time = 0.0
         if done == DONE:
             return
+        coupling = self.coupling
+        if done == TERMINATED:
+            instance = self.instances[outcome.instance]
+            if isinstance(instance, Fmi3Instance):
+                raise instance.termination_error(coupling.start_time + outcome.point * coupling.step)
         if done == FAILED:
             instance = self.instances[outcome.instance]
-            call = "fmi2DoStep" if outcome.port < 0 else self.ports[outcome.port].call
-            coupling = self.coupling
+            call = f"{instance.prefix}DoStep" if outcome.port < 0 else self.ports[outcome.port].call
             instance.check(outcome.status, call, coupling.start_time + outcome.point * coupling.step)
             raise RuntimeError(
                 f"the stepping loop stopped at {instance.name}: {call} (status {outcome.status}), which "
