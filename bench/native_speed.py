@@ -7,6 +7,8 @@
 (b) the paper loop's real-time factor in ``fdsc run`` (10 s at 1 ms, Gauss-Seidel, the default parameter
     set), build/FuzzyDSCPlatformNative.ssp against build/FuzzyDSCPlatform.ssp, alternating; the native SSP
     also with --no-compiled (the Python master stepping native FMUs), and the master's own cost per step;
+    the cost per step of the compiled loop on the FMI 3.0 SSP (build/FuzzyDSCPlatformFMI3.ssp) against the
+    FMI 2.0 native SSP, runs in alternating pairs (``--only fmi3-loop`` runs just this measurement);
 (c) ``fdsc run`` on the native SSP, the whole process timed from spawn to exit (interpreter start, imports,
     loading, 30 s at 1 ms, the CSV of every output), against OSP libcosim (libcosimpy in a fresh
     interpreter: import, load the same SSP, simulate_until, no observer), alternating;
@@ -18,7 +20,8 @@
 The machine is shared: every figure is a median of alternating repetitions, the load average and the cores
 other processes kept busy are printed, and (a) adds an instruction count that the load does not change.
 
-Run: ``.venv/bin/python bench/native_speed.py [--quick]`` (--quick: fewer repetitions, 200 sweep runs).
+Run: ``.venv/bin/python bench/native_speed.py [--quick] [--only fmi3-loop]`` (--quick: fewer repetitions,
+200 sweep runs; --only: one measurement).
 """
 
 from __future__ import annotations
@@ -54,6 +57,9 @@ from sweep_scaling import busy_cores
 
 NATIVE_DIR = ROOT / "build" / "fmus-native"
 NATIVE_SSP = ROOT / "build" / "FuzzyDSCPlatformNative.ssp"
+FMI3_SSP = ROOT / "build" / "FuzzyDSCPlatformFMI3.ssp"
+ONLY = ("fmi3-loop",)
+"""The measurements ``--only`` runs alone."""
 FDSC = Path(sys.executable).with_name("fdsc")
 OFF_HOVER = 5.0
 """Newtons added to leg 1's hover force so that the plant's state moves (3 model evaluations per step)."""
@@ -98,7 +104,9 @@ def _ensure_native() -> None:
     """The native FMUs, the native SSP and the loop library (``fdsc build`` when one is missing)."""
     ensure_fmus()
     stems = ("Platform4DOF", "FuzzyDSCController", "MotionReference")
-    if not NATIVE_SSP.exists() or not all((NATIVE_DIR / f"{n}.fmu").exists() for n in stems):
+    if not (NATIVE_SSP.exists() and FMI3_SSP.exists()) or not all(
+        (NATIVE_DIR / f"{n}.fmu").exists() for n in stems
+    ):
         subprocess.run([str(FDSC), "build"], check=True, cwd=ROOT, capture_output=True)
     from cosim.native_loop import build_library
 
@@ -283,6 +291,66 @@ def loop_cost(reps: int, stop: float = 30.0) -> list[str]:
     return out
 
 
+def _timed_run(ssp: Path, stop: float, compiled: bool) -> tuple[float, float, dict]:
+    """One run of ``ssp`` in this process: (time in the coupling's advance per step [us], in the FMUs' calls
+    per step [us], the statistics)."""
+    from cosim.master import CoSimulation, RunOptions
+    from cosim.ssp import load_ssp
+
+    sim = CoSimulation(load_ssp(ssp), RunOptions(stop_time=stop, compiled=compiled, progress=False))
+    advance, spent = sim.coupling.advance, [0.0]
+
+    def timed(k: int, count: int, recorder, advance=advance, spent=spent) -> None:
+        begun = time.perf_counter()
+        advance(k, count, recorder)
+        spent[0] += time.perf_counter() - begun
+
+    sim.coupling.advance = timed  # type: ignore[method-assign]
+    result = sim.run()
+    steps = result.statistics["steps"]
+    fmus = sum(v["do_step_s"] + v["get_set_s"] for v in result.statistics["per_fmu"].values())
+    return spent[0] / steps * 1e6, fmus / steps * 1e6, result.statistics
+
+
+def fmi3_loop_cost(reps: int, stop: float = 10.0) -> list[str]:
+    """The compiled loop's cost per step (the time in the coupling's advance, FMU calls included) on the FMI
+    3.0 SSP against the FMI 2.0 native SSP: runs in alternating pairs (which one goes first alternates too),
+    the median of the pairs' ratios."""
+    per_step: dict[str, list[tuple[float, float]]] = {"fmi2": [], "fmi3": []}
+    ratios = []
+    ssps = {"fmi2": NATIVE_SSP, "fmi3": FMI3_SSP}
+    _timed_run(FMI3_SSP, 0.1, True)  # warm: the library loaded, the FMUs' files in the page cache
+    for rep in range(reps):
+        pair = {}
+        for flavour in ("fmi2", "fmi3") if rep % 2 == 0 else ("fmi3", "fmi2"):
+            whole, fmus, statistics = _timed_run(ssps[flavour], stop, True)
+            if not statistics["compiled"]:
+                raise RuntimeError(f"the {flavour} SSP did not step in the compiled loop")
+            per_step[flavour].append((whole, fmus))
+            pair[flavour] = whole
+        ratios.append(pair["fmi3"] / pair["fmi2"])
+    out = [
+        line(
+            f"native.compiled loop per step, FMI 3.0 / FMI 2.0 SSP ({stop:g} s at 1 ms; median of {reps} "
+            "alternating pairs)",
+            median(ratios),
+            "x",
+            "<= 1.2",
+        )
+    ]
+    for flavour, label in (("fmi2", "FMI 2.0"), ("fmi3", "FMI 3.0")):
+        whole = median([w for w, _ in per_step[flavour]])
+        fmus = median([f for _, f in per_step[flavour]])
+        out.append(
+            line(
+                f"  native.compiled loop per step, {label} SSP (advance / in the FMUs' calls / the loop's own)",
+                f"{fmt(whole)} / {fmt(fmus)} / {fmt(whole - fmus)}",
+                "us",
+            )
+        )
+    return out
+
+
 # ---------------------------------------------------------------------------------------------- (c), (d)
 def whole_process(
     reps: int, folder: Path, stop: float, tool: str, child: str, target: str, extra: Sequence[str] = ()
@@ -424,12 +492,21 @@ def sweep(n_runs: int, folder: Path) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> list[str]:
-    args = parse_args(argv, __doc__.splitlines()[0])
+    args = parse_args(
+        argv,
+        __doc__.splitlines()[0],
+        lambda parser: parser.add_argument("--only", choices=ONLY, help="run this measurement alone"),
+    )
     reps = repetitions(args, full=7, quick=3)
     _ensure_native()
     lines: list[str] = []
     emit(lines, line("native.load average at start (1 / 5 / 15 min)", load_text(), ""))
     emit(lines, line("native.cores busy with other processes at start", busy_cores(), ""))
+    if args.only == "fmi3-loop":
+        for text in fmi3_loop_cost(2 * reps + 1):
+            emit(lines, text)
+        emit(lines, line("native.load average at end (1 / 5 / 15 min)", load_text(), ""))
+        return finish(lines, args)
     with tempfile.TemporaryDirectory(prefix="fdsc_native_speed_") as tmp:
         folder = Path(tmp)
         print("native_speed: (a) plant doStep ...", flush=True)
@@ -441,6 +518,8 @@ def main(argv: Sequence[str] | None = None) -> list[str]:
         for text in real_time_factors(reps, folder):
             emit(lines, text)
         for text in loop_cost(reps):
+            emit(lines, text)
+        for text in fmi3_loop_cost(2 * reps + 1):
             emit(lines, text)
         print("native_speed: (c) against libcosim ...", flush=True)
         for text in whole_process(reps, folder, 30.0, "libcosim", LIBCOSIM_CHILD, "<= 0.3"):
