@@ -68,10 +68,14 @@ def test_the_fmi3_fmus_are_read_as_fmi3_with_fmi2_kinds(fmi3_dir, native_dir) ->
 def test_the_fmi3_loop_equals_the_fmi2_loop_bit_for_bit(native_dir, fmi3_dir, coupling) -> None:
     two = simulate(paper_system(native_dir), stop_time=2.0, coupling=coupling, compiled=False)
     three = simulate(paper_system(fmi3_dir), stop_time=2.0, coupling=coupling)
+    three_python = simulate(paper_system(fmi3_dir), stop_time=2.0, coupling=coupling, compiled=False)
     assert three.columns == two.columns and len(three.columns) > 40
     assert np.array_equal(three.rows, two.rows)
+    assert three.rows.tobytes() == three_python.rows.tobytes() == two.rows.tobytes()
     assert np.ptp(three["plant.l1"]) > 1e-3
-    assert not two.statistics["compiled"] and not three.statistics["compiled"]
+    # FMI 3.0 systems step in the compiled loop (issue 21), the Python loop on request
+    assert (two.statistics["compiled"], three.statistics["compiled"]) == (False, True)
+    assert three_python.statistics["compiled"] is False
 
 
 @pytest.mark.parametrize("fmi3_instances", [("plant",), ("controller", "reference")])
@@ -80,6 +84,9 @@ def test_systems_mixing_fmi2_and_fmi3_equal_the_fmi2_loop(native_dir, fmi3_dir, 
     two = simulate(paper_system(native_dir), stop_time=1.0, compiled=False)
     mixed = simulate(mixed_system(folders), stop_time=1.0)
     assert np.array_equal(mixed.rows, two.rows)
+    assert mixed.statistics["compiled"] is True  # a mixed system steps in the compiled loop
+    python = simulate(mixed_system(folders), stop_time=1.0, compiled=False)
+    assert python.statistics["compiled"] is False and python.rows.tobytes() == mixed.rows.tobytes()
 
 
 def test_open_instance_picks_the_class_of_the_fmi_version(native_dir, fmi3_dir) -> None:
@@ -96,10 +103,14 @@ def test_checkpoint_and_resume_through_fmi3_state_serialization(fmi3_dir, native
     assert checkpoint.is_file()
     resumed = simulate(mixed_system(folders), stop_time=1.0, resume=checkpoint)
     np.testing.assert_array_equal(resumed.rows, whole.rows)
+    assert whole.statistics["compiled"] and resumed.statistics["compiled"]
+    python = simulate(mixed_system(folders), stop_time=1.0, compiled=False)
+    assert python.rows.tobytes() == whole.rows.tobytes()
 
 
+@pytest.mark.parametrize("compiled", [False, True])
 def test_a_failed_run_reports_the_same_error_as_fmi2_and_keeps_its_rows(
-    native_dir, fmi3_dir, tmp_path
+    native_dir, fmi3_dir, tmp_path, compiled
 ) -> None:
     parameters = PITCH_FAILURE
     errors = {}
@@ -107,8 +118,9 @@ def test_a_failed_run_reports_the_same_error_as_fmi2_and_keeps_its_rows(
         output = tmp_path / f"{flavour}.csv"
         with pytest.raises(MasterError) as info:
             simulate(
-                paper_system(folder, parameters=parameters), stop_time=5.0, output=output, compiled=False
+                paper_system(folder, parameters=parameters), stop_time=5.0, output=output, compiled=compiled
             )
+        assert info.value.result.statistics["compiled"] is compiled
         errors[flavour] = (info.value, read_csv(output))
     (two, two_rows), (three, three_rows) = errors["fmi2"], errors["fmi3"]
     assert str(three) == str(two).replace("fmi2DoStep", "fmi3DoStep") and "describe no pitch angle" in str(

@@ -1,6 +1,7 @@
 """The compiled stepping loop (cosim.native_loop): the Python master's results bit for bit (every coupling,
 multi-rate, linear transformations, record_every, chunked runs), the same failures with the same rows kept,
-the logged-error rule, and when it is used."""
+the logged-error rule, and when it is used; FMI 3.0 systems and systems mixing FMI 2.0 and FMI 3.0 FMUs
+the same way (fmi3DoStep and its terminateSimulation, one-byte Booleans)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from native_fmi3_helpers import build_native_fmi3
 from native_fmu_helpers import PITCH_FAILURE, build_native
 
 from cosim import native_loop
@@ -17,6 +19,8 @@ from cosim.couplings import COUPLINGS
 from cosim.errors import OptionsError
 from cosim.master import CoSimulation, MasterError, RunOptions, System, simulate
 from cosim.results import statistics_line
+from cosim.wiring import apply_plan
+from fdsc_apps.drive import driving_loop, driving_system
 from fdsc_apps.scenario import COMPONENTS, CONNECTIONS, paper_system
 
 STOP = 1.0
@@ -559,3 +563,392 @@ def test_the_loop_is_compiled_under_the_rules_of_the_native_fmus() -> None:
     assert native_build.CFLAGS is native_loop.library.CFLAGS
     assert native_loop.library.fmi2_header_dir() == native_build.fmi2_header_dir()
     assert native_loop.library.FP_HEADER.read_bytes() == (FMI_LAYER / "fdsc_fp.h").read_bytes()
+
+
+# ---------------------------------------------------------------------------------------------- FMI 3.0
+FLAVOURS = {  # the instances whose FMU is the FMI 3.0 one (the others: FMI 2.0)
+    "fmi3": ("reference", "controller", "plant"),
+    "mixed_plant": ("plant",),
+    "mixed_controller_reference": ("controller", "reference"),
+}
+
+
+@pytest.fixture(scope="module")
+def fmi3_dir():
+    return build_native_fmi3()
+
+
+def _versions(system: System, fmi3_dir, fmi3_instances) -> System:
+    """``system`` with the FMI 3.0 twin of the FMU of each of ``fmi3_instances``."""
+    for name in fmi3_instances:
+        component = system.components[name]
+        component.fmu = fmi3_dir / component.fmu.name
+    return system
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+@pytest.mark.parametrize("coupling", list(COUPLINGS))
+@pytest.mark.parametrize("flavour", list(FLAVOURS))
+def test_fmi3_and_mixed_systems_step_in_the_compiled_loop_bit_for_bit(
+    native_dir, fmi3_dir, flavour, coupling, variant
+) -> None:
+    """Every coupling and variant: the compiled loop equals the Python loop on the same system, and both
+    equal the FMI 2.0 system."""
+    factors, multiples, options = VARIANTS[variant]
+    system = _versions(_loop(native_dir, factors, multiples), fmi3_dir, FLAVOURS[flavour])
+    python, compiled = _both(system, stop_time=STOP, coupling=coupling, **options)
+    _same_rows(python, compiled)
+    two = simulate(_loop(native_dir, factors, multiples), stop_time=STOP, coupling=coupling, **options)
+    assert two.statistics["compiled"] is True
+    assert compiled.rows.tobytes() == two.rows.tobytes() and compiled.columns == two.columns
+
+
+@pytest.mark.parametrize("flavour", list(FLAVOURS))
+def test_a_failed_fmi3_step_stops_the_loop_as_in_python(native_dir, fmi3_dir, flavour) -> None:
+    """The plant refuses a step mid-run: same message, instance, call, time as the Python loop (and as the
+    FMI 2.0 system, in the plant's FMI version's words); the rows before it kept."""
+    call = "fmi3DoStep" if "plant" in FLAVOURS[flavour] else "fmi2DoStep"
+    system = _versions(_loop(native_dir, parameters=PITCH_FAILURE), fmi3_dir, FLAVOURS[flavour])
+    python, compiled = _both(system, stop_time=5.0)
+    assert isinstance(python, MasterError) and isinstance(compiled, MasterError)
+    assert str(compiled) == str(python) and "returned discard" in str(python)
+    assert (compiled.instance, compiled.call, compiled.time) == ("plant", call, python.time)
+    assert compiled.log_text == python.log_text
+    assert 0.0 < python.time < 5.0
+    _same_rows(python.result, compiled.result)
+    assert len(compiled.result.rows) == round(python.time / 1e-3) + 1
+    assert compiled.result.statistics["steps"] == round(python.time / 1e-3)
+    with pytest.raises(MasterError) as two:
+        simulate(_loop(native_dir, parameters=PITCH_FAILURE), stop_time=5.0)
+    assert str(compiled) == str(two.value).replace("fmi2DoStep", call)
+    assert compiled.result.rows.tobytes() == two.value.result.rows.tobytes()
+
+
+@pytest.mark.parametrize("coupling", ["gauss-seidel", "jacobi"])  # fmpy-ssp ignores transformations
+@pytest.mark.parametrize("flavour", ["fmi3", "mixed_plant"])
+def test_a_refused_fmi3_input_stops_the_loop_as_in_python(native_dir, fmi3_dir, flavour, coupling) -> None:
+    """An infinite force is refused by the FMI 3.0 plant's fmi3SetFloat64 with fmi3Error."""
+    system = _versions(_loop(native_dir, {"plant.tau_gamma": (1e308, 0.0)}), fmi3_dir, FLAVOURS[flavour])
+    with np.errstate(over="ignore"):
+        python, compiled = _both(system, stop_time=STOP, coupling=coupling)
+    assert isinstance(python, MasterError) and isinstance(compiled, MasterError)
+    assert str(compiled) == str(python) and "tau_gamma = -inf" in str(python)
+    assert (compiled.instance, compiled.call, compiled.time) == ("plant", "fmi3SetFloat64", python.time)
+    _same_rows(python.result, compiled.result)
+
+
+_FMI3_DO_STEP = ctypes.CFUNCTYPE(
+    ctypes.c_int,
+    ctypes.c_void_p,
+    ctypes.c_double,
+    ctypes.c_double,
+    ctypes.c_bool,
+    ctypes.POINTER(ctypes.c_bool),
+    ctypes.POINTER(ctypes.c_bool),
+    ctypes.POINTER(ctypes.c_bool),
+    ctypes.POINTER(ctypes.c_double),
+)
+
+
+def _asking_to_terminate(sim: CoSimulation, name: str, at_call: int) -> list:
+    """Let the FMI 3.0 instance ``name`` set terminateSimulation in its ``at_call``-th fmi3DoStep (the real
+    fmi3DoStep runs first): its do_step_function, which the Python path calls and the compiled one is given."""
+    instance = sim.instances[name]
+    real, calls = instance.do_step_function, [0]
+
+    def do_step(handle, t, step, no_prior, event, terminate, early, last):
+        status = real(handle, t, step, no_prior, event, terminate, early, last)
+        calls[0] += 1
+        if calls[0] == at_call:
+            terminate[0] = True
+        return status
+
+    wrapper = _FMI3_DO_STEP(do_step)
+    instance.do_step_function = wrapper
+    return [wrapper, calls]
+
+
+@pytest.mark.parametrize("flavour", ["fmi3", "mixed_plant"])
+def test_an_fmi3_request_to_terminate_stops_the_loop_as_in_python(native_dir, fmi3_dir, flavour) -> None:
+    """fmi3DoStep returns OK but sets terminateSimulation: the run ends with the same error and rows."""
+    system = _versions(_loop(native_dir), fmi3_dir, FLAVOURS[flavour])
+    errors = {}
+    for compiled in (False, True):
+        sim = CoSimulation(system, RunOptions(stop_time=STOP, compiled=compiled))
+        keep = _asking_to_terminate(sim, "plant", 300)
+        with pytest.raises(MasterError) as info:
+            sim.run()
+        assert keep[1][0] == 300  # no fmi3DoStep after it
+        errors[compiled] = info.value
+    python, compiled_error = errors[False], errors[True]
+    assert str(compiled_error) == str(python)
+    assert "plant: fmi3DoStep asked to terminate the simulation at t = 0.299 s" in str(python)
+    assert (compiled_error.instance, compiled_error.call, compiled_error.time) == (
+        "plant",
+        "fmi3DoStep",
+        0.299,
+    )
+    _same_rows(python.result, compiled_error.result)
+    assert len(python.result.rows) == 300 and python.result.statistics["steps"] == 299
+
+
+def test_fmi3_runs_chunked_checkpointed_and_resumed_give_the_same_rows(
+    native_dir, fmi3_dir, tmp_path
+) -> None:
+    system = _versions(paper_system(native_dir), fmi3_dir, FLAVOURS["mixed_plant"])
+    whole = simulate(system, stop_time=0.5, compiled=False)
+    checkpoint = tmp_path / "run.checkpoint.npz"
+    chunked = simulate(system, stop_time=0.5, checkpoint_every=0.13, checkpoint_file=checkpoint)
+    _same_rows(whole, chunked)
+    resumed = simulate(system, stop_time=0.5, resume=checkpoint, checkpoint_file=tmp_path / "again.npz")
+    assert resumed.statistics["compiled"] and resumed.rows.tobytes() == whole.rows.tobytes()
+
+
+@pytest.mark.parametrize("fmi3_instances", [("vehicle", "cueing", "controller", "plant"), ("cueing",)])
+def test_the_driving_simulator_with_fmi3_fmus_steps_in_the_compiled_loop(
+    native_dir, fmi3_dir, fmi3_instances
+) -> None:
+    """The driving chain (FMI 3.0 Booleans and Int32 outputs recorded, Float64 links): compiled = Python."""
+    system = _versions(
+        driving_system(native_dir, {"vehicle.manoeuvre": 0, "cueing.algorithm": 0}), fmi3_dir, fmi3_instances
+    )
+    assert {name for name, _ in driving_loop()[0]} >= set(fmi3_instances)
+    python, compiled = _both(system, stop_time=4.0)
+    _same_rows(python, compiled)
+    flags = [column for column in compiled.columns if column.endswith("_limited")]
+    assert len(flags) == 5 and compiled.rows[:, [compiled.columns.index(c) for c in flags]].max() == 1.0
+    assert "vehicle.manoeuvre_phase" in compiled.columns
+
+
+def test_fdsc_run_of_the_fmi3_ssp_uses_the_loop_unless_told_not_to(native_dir, fmi3_dir, tmp_path) -> None:
+    import json
+
+    from fdsc.cli import main as fdsc
+    from fmu_export.build import build_ssp
+
+    outputs = {}
+    for flavour, folder in (("fmi2", native_dir), ("fmi3", fmi3_dir)):
+        ssp = build_ssp(tmp_path / f"{flavour}.ssp", folder)
+        for flag in ((), ("--no-compiled",)):
+            output = tmp_path / f"{flavour}{len(flag)}.csv"
+            assert (
+                fdsc(["run", str(ssp), "--stop-time", "0.5", "--output", str(output), "--quiet", *flag]) == 0
+            )
+            statistics = json.loads(output.with_name(output.name + ".json").read_text())["statistics"]
+            outputs[flavour, bool(flag)] = (statistics["compiled"], output.read_bytes())
+    assert [compiled for compiled, _ in outputs.values()] == [True, False, True, False]
+    assert len({text for _, text in outputs.values()}) == 1  # the same CSV, byte for byte
+
+
+def test_compiled_problem_takes_fmi2_and_fmi3_instances_but_no_other() -> None:
+    from cosim.instance import Fmi3Instance, FmuInstance
+
+    class Other(FmuInstance):
+        fmi_version = "9.9"
+
+        def __init__(self) -> None:  # no FMU behind it
+            pass
+
+    problem = native_loop.compiled_problem({"x": Other()}, COUPLINGS["jacobi"])
+    assert problem is not None and "x is an FMI 9.9 instance of Other" in problem
+    assert issubclass(Fmi3Instance, FmuInstance)
+
+
+def _fake_fmi3_plan(log: list, flags: list, fail: dict) -> tuple:
+    """A plan over a fake FMI 3.0 FMU (0) and a fake FMI 2.0 FMU (1), Python callbacks that log their calls:
+    FMU 0 gives three Booleans (one byte each) and three Int32, takes the Int32 back (fmi3SetInt32) and as
+    Booleans (fmi3SetBoolean, int -> bool copy); FMU 1 takes FMU 0's Booleans as fmi2Booleans (bool -> int
+    copy). ``fail``: {(call, its n-th occurrence): (status, set terminateSimulation)}."""
+    from cosim.native_loop import loop as c
+
+    status, size, vrs = ctypes.c_int, ctypes.c_size_t, ctypes.POINTER(ctypes.c_uint)
+
+    def fmi3_type(value):
+        return ctypes.CFUNCTYPE(status, ctypes.c_void_p, vrs, size, ctypes.POINTER(value), size)
+
+    step2 = ctypes.CFUNCTYPE(status, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+    set2 = ctypes.CFUNCTYPE(status, ctypes.c_void_p, vrs, size, ctypes.POINTER(ctypes.c_int))
+
+    def answer(call: str) -> tuple[int, bool]:
+        return fail.get((call, len([entry for entry in log if entry[0] == call])), (0, False))
+
+    def do_step3(component, t, h, no_prior, event, terminate, early, last):
+        log.append(("step3", component, round(t, 12), h, no_prior))
+        code, ask = answer("step3")
+        event[0], terminate[0], early[0], last[0] = False, ask, False, t + h
+        return code
+
+    def do_step2(component, t, h, no_prior):
+        log.append(("step2", component, round(t, 12), h, no_prior))
+        return 0
+
+    def get_boolean(component, refs, n, values, n_values):
+        assert n == n_values == 3
+        count = len(log)
+        for i in range(n):
+            values[i] = (count + i) % 3 == 0
+        log.append(("get_boolean", component, [bool(values[i]) for i in range(n)]))
+        return answer("get_boolean")[0]
+
+    def get_int32(component, refs, n, values, n_values):
+        assert n == n_values == 3
+        count = len(log)
+        for i, value in enumerate((0, count, -count)):
+            values[i] = value
+        log.append(("get_int32", component, [values[i] for i in range(n)], [refs[i] for i in range(n)]))
+        return answer("get_int32")[0]
+
+    def set_int32(component, refs, n, values, n_values):
+        assert n == n_values
+        log.append(("set_int32", component, [values[i] for i in range(n)]))
+        return answer("set_int32")[0]
+
+    def set_boolean3(component, refs, n, values, n_values):
+        assert n == n_values
+        raw = ctypes.cast(values, ctypes.POINTER(ctypes.c_ubyte))
+        log.append(("set_boolean3", component, [raw[i] for i in range(n)]))
+        return answer("set_boolean3")[0]
+
+    def set_boolean2(component, refs, n, values):
+        log.append(("set_boolean2", component, [values[i] for i in range(n)]))
+        code = answer("set_boolean2")[0]
+        if code == 3:
+            flags[1].value = 1
+            return 0  # an error logged with status OK
+        return code
+
+    callbacks = [
+        _FMI3_DO_STEP(do_step3),
+        step2(do_step2),
+        fmi3_type(ctypes.c_bool)(get_boolean),
+        fmi3_type(ctypes.c_int32)(get_int32),
+        fmi3_type(ctypes.c_int32)(set_int32),
+        fmi3_type(ctypes.c_bool)(set_boolean3),
+        set2(set_boolean2),
+    ]
+    address = [ctypes.cast(f, ctypes.c_void_p).value for f in callbacks]
+    out_bool, in_bool = (ctypes.c_bool * 3)(), (ctypes.c_bool * 3)()
+    out_int, in_int3, in_int2 = (ctypes.c_int32 * 3)(), (ctypes.c_int32 * 3)(), (ctypes.c_int * 3)()
+    refs = (ctypes.c_uint * 3)(4, 5, 6)
+    instances = (c._Instance * 2)(
+        c._Instance(1, address[0], ctypes.addressof(flags[0]), 0.0, 0.0, 1),
+        c._Instance(2, address[1], ctypes.addressof(flags[1]), 0.0, 0.0, 0),
+    )
+
+    def port(owner, call, function, values):
+        return c._Port(
+            owner, c.CALLS[call], address[function], ctypes.addressof(refs), 3, ctypes.addressof(values)
+        )
+
+    ports = (c._Port * 5)(
+        port(0, "fmi3GetBoolean", 2, out_bool),
+        port(0, "fmi3GetInt32", 3, out_int),
+        port(0, "fmi3SetInt32", 4, in_int3),
+        port(0, "fmi3SetBoolean", 5, in_bool),
+        port(1, "fmi2SetBoolean", 6, in_int2),
+    )
+    identity, reverse = (ctypes.c_int * 3)(0, 1, 2), (ctypes.c_int * 3)(2, 1, 0)
+
+    def copy(kind, source, target):
+        addresses = [ctypes.addressof(a) for a in (source, reverse, target, identity)]
+        return c._Copy(kind, *addresses, 3)
+
+    copies = (c._Copy * 3)(
+        copy(c.INTEGER, out_int, in_int3),
+        copy(c.INTEGER_TO_BOOLEAN, out_int, in_bool),
+        copy(c.BOOLEAN_TO_INTEGER, out_bool, in_int2),
+    )
+    step_ops = (c._Op * 2)(c._Op(c.STEP, 1, 0, 1, 1e-3), c._Op(c.STEP, 1, 1, 1, 1e-3))
+    after_ops = (c._Op * 4)(
+        c._Op(c.TRANSFER, 1, 0, 2, 0.0),  # FMU 0: get its Booleans and Int32
+        c._Op(c.COPY, 1, 0, 3, 0.0),
+        c._Op(c.TRANSFER, 1, 2, 2, 0.0),  # FMU 0: set its Int32 and Booleans
+        c._Op(c.TRANSFER, 1, 4, 1, 0.0),  # FMU 1: set its Booleans
+    )
+    columns = [(ctypes.c_int * 3)(1, 2, 3), (ctypes.c_int * 3)(4, 5, 6)]
+    records = (c._Record * 2)(
+        c._Record(
+            c.BOOLEAN, ctypes.addressof(out_bool), ctypes.addressof(identity), ctypes.addressof(columns[0]), 3
+        ),
+        c._Record(
+            c.INTEGER, ctypes.addressof(in_int2), ctypes.addressof(identity), ctypes.addressof(columns[1]), 3
+        ),
+    )
+    n_points = 6
+    due = (ctypes.c_ubyte * n_points)(*([1] * n_points))
+    rows = np.full((n_points, 7), -1.0)
+    plan = c._Plan()
+    for name, array in (
+        ("instances", instances),
+        ("ports", ports),
+        ("copies", copies),
+        ("step_ops", step_ops),
+        ("after_ops", after_ops),
+        ("records", records),
+    ):
+        setattr(plan, name, ctypes.addressof(array))
+        setattr(plan, f"n_{name}", len(array))
+    plan.start_time, plan.step, plan.stamp_lag = 0.0, 1e-3, 0.0
+    plan.due, plan.n_points = ctypes.addressof(due), n_points
+    plan.rows, plan.row_capacity, plan.n_columns = rows.ctypes.data, rows.shape[0], rows.shape[1]
+    plan.timing = 1
+    keep = (
+        callbacks,
+        out_bool,
+        in_bool,
+        out_int,
+        in_int3,
+        in_int2,
+        refs,
+        instances,
+        ports,
+        identity,
+        reverse,
+    )
+    keep += (copies, step_ops, after_ops, columns, records, due)
+    return plan, rows, keep
+
+
+def test_the_c_loop_calls_fmi3_functions_and_moves_one_byte_booleans_as_numpy() -> None:
+    log: list = []
+    flags = [ctypes.c_int(0), ctypes.c_int(0)]
+    plan, rows, keep = _fake_fmi3_plan(log, flags, {})
+    done, outcome = _advance(plan, 0, 5, 0)
+    assert (done, outcome.position, outcome.rows) == (0, 5, 5)
+    steps = [entry for entry in log if entry[0].startswith("step")]
+    assert steps[:2] == [("step3", 1, 0.0, 1e-3, True), ("step2", 2, 0.0, 1e-3, 1)]
+    for row, point in zip(rows, range(1, 6)):
+        at = [i for i, entry in enumerate(log) if entry[0] == "step3"][point - 1]
+        booleans, integers = log[at + 2], log[at + 3]
+        assert booleans[0] == "get_boolean" and integers[0] == "get_int32" and integers[3] == [4, 5, 6]
+        bools, ints = np.array(booleans[2], dtype=np.bool_), np.array(integers[2], dtype=np.int32)
+        into_int3, into_bool, into_int2 = np.zeros(3, np.int32), np.zeros(3, np.bool_), np.zeros(3, np.int32)
+        for target, source in ((into_int3, ints), (into_bool, ints), (into_int2, bools)):
+            apply_plan([(source, np.array([2, 1, 0]), target, np.arange(3), None, np.zeros(3))])
+        assert log[at + 4] == ("set_int32", 1, into_int3.tolist())
+        assert log[at + 5] == ("set_boolean3", 1, into_bool.astype(np.uint8).tolist())
+        assert log[at + 6] == ("set_boolean2", 2, into_int2.tolist())
+        expected = np.concatenate([[point * 1e-3], bools.astype(np.float64), into_int2.astype(np.float64)])
+        assert row.tobytes() == expected.tobytes()
+    assert rows[5, 0] == -1.0
+
+
+@pytest.mark.parametrize(
+    "fail,expected",
+    [  # {(call, n-th occurrence): (status, terminateSimulation)}: (return code, instance, port, status, point)
+        ({("step3", 2): (0, True)}, (3, 0, -1, 0, 1)),  # OK, asked to terminate
+        ({("step3", 1): (1, True)}, (3, 0, -1, 1, 0)),  # a warning, asked to terminate
+        ({("step3", 3): (2, True)}, (1, 0, -1, 2, 2)),  # a discard first: a failed call
+        ({("set_boolean3", 1): (3, False)}, (1, 0, 3, 3, 1)),  # fmi3SetBoolean: error
+        ({("set_boolean2", 2): (3, False)}, (1, 1, 4, 0, 2)),  # an error logged with status OK
+    ],
+)
+def test_the_c_loop_stops_at_a_failed_fmi3_call_or_a_request_to_terminate(fail, expected) -> None:
+    log: list = []
+    flags = [ctypes.c_int(0), ctypes.c_int(0)]
+    plan, rows, keep = _fake_fmi3_plan(log, flags, fail)
+    done, outcome = _advance(plan, 0, 5, 0)
+    assert (done, outcome.instance, outcome.port, outcome.status, outcome.point) == expected
+    assert outcome.position == outcome.point
+    assert outcome.rows == outcome.point - (outcome.port >= 0)  # a step of p fails at p, an exchange at p + 1
+    assert log[-1][0] == next(iter(fail))[0]  # nothing is called after it
