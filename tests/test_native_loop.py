@@ -720,6 +720,23 @@ def test_the_driving_simulator_with_fmi3_fmus_steps_in_the_compiled_loop(
     assert "vehicle.manoeuvre_phase" in compiled.columns
 
 
+@pytest.mark.parametrize("flavour", ["fmi3", "mixed_plant"])
+def test_a_kept_fmi3_instance_is_bound_again_after_a_failed_run(native_dir, fmi3_dir, flavour) -> None:
+    """Reuse (sweeps, fmi3Reset): a run after a failed one, and after another, equals a fresh run."""
+    system = _versions(paper_system(native_dir), fmi3_dir, FLAVOURS[flavour])
+    options = RunOptions(stop_time=2.0, record=("plant.l1", "controller.F1"))
+    fresh = simulate(system, stop_time=2.0, record=options.record, compiled=False)
+    sim = CoSimulation(system, options, reuse=True)
+    try:
+        with pytest.raises(MasterError, match="fmi3DoStep returned discard at t = 1.455 s"):
+            sim.run(PITCH_FAILURE)
+        again = sim.run()
+        assert again.statistics["compiled"] and again.rows.tobytes() == fresh.rows.tobytes()
+        assert sim.run().rows.tobytes() == fresh.rows.tobytes()
+    finally:
+        sim.close()
+
+
 def test_fdsc_run_of_the_fmi3_ssp_uses_the_loop_unless_told_not_to(native_dir, fmi3_dir, tmp_path) -> None:
     import json
 
