@@ -554,14 +554,16 @@ def test_fdsc_run_uses_the_loop_unless_told_not_to(native_dir, tmp_path) -> None
 
 
 def test_the_loop_is_compiled_under_the_rules_of_the_native_fmus() -> None:
-    """cosim compiles its loop without the FMU packages: its FMI 2.0 headers and its copy of the
-    floating-point rules (fdsc_fp.h) are those of the native FMUs (which take the loop's flags), so the
+    """cosim compiles its loop without the FMU packages: its FMI 2.0 and FMI 3.0 headers and its copy of
+    the floating-point rules (fdsc_fp.h) are those of the native FMUs (which take the loop's flags), so the
     library stays what it was."""
     from fmu_export import native_build
     from fmu_support.recipe import FMI_LAYER
 
     assert native_build.CFLAGS is native_loop.library.CFLAGS
     assert native_loop.library.fmi2_header_dir() == native_build.fmi2_header_dir()
+    assert native_loop.library.fmi3_header_dir() == native_build.fmi_header_dir("3.0")
+    assert set(native_loop.library.LOOP_FMI3_HEADERS) <= set(native_build.FMI3_HEADERS)
     assert native_loop.library.FP_HEADER.read_bytes() == (FMI_LAYER / "fdsc_fp.h").read_bytes()
 
 
