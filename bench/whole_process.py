@@ -82,9 +82,7 @@ def main(argv: Sequence[str] | None = None) -> list[str]:
                 continue
             other = median(walls[(tool, stop)])
             emit(lines, line(f"  whole.{tool}, {label} (median)", other, "s"))
-            emit(
-                lines, line(f"whole.fdsc / {tool}, {label}", fdsc / other, "x", TARGETS.get((tool, stop)))
-            )
+            emit(lines, line(f"whole.fdsc / {tool}, {label}", fdsc / other, "x", TARGETS.get((tool, stop))))
     long, short = LENGTHS[2], LENGTHS[1]
     steps = round((long - short) / 1e-3)
     per_step = (median(walls[("fdsc", long)]) - median(walls[("fdsc", short)])) / steps * 1e6
