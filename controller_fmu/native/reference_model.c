@@ -25,31 +25,8 @@ static const uint32_t OUTPUT_VRS[8] = {vr_pz_ref,  vr_alpha_ref,  vr_beta_ref,  
 
 size_t fdsc_model_state_size(void) { return sizeof(ReferenceModelState); }
 
-/* The reader's load and destroy over a void pointer (instance->resources holds an FdscCsvResource). */
-static int load_any(const char *path, void **table, char *message, size_t message_size) {
-    FdscReferenceTable *loaded = NULL;
-    const int status = fdsc_reference_table_load(path, &loaded, message, message_size);
-    *table = loaded;
-    return status;
-}
-
-static void destroy_any(void *table) {
-    fdsc_reference_table_destroy((FdscReferenceTable *)table);
-}
-
-void fdsc_model_release(FdscInstance *instance) {
-    fdsc_csv_resource_release(&instance->resources, destroy_any);
-}
-
-static const FdscReferenceTable *table_of(const FdscInstance *instance) {
-    return (const FdscReferenceTable *)fdsc_csv_resource_table(instance->resources);
-}
-
-/* load_table(resolve_table_file(table_file, resources)) unless that file is the one already loaded. */
-static int load_table(FdscInstance *instance, int reuse, char *message, size_t message_size) {
-    return fdsc_csv_resource_load(&instance->resources, FDSC_STRING_VALUE(instance, vr_table_file),
-                                  instance->resource_dir, reuse, load_any, destroy_any, message, message_size);
-}
+/* fdsc_model_release, table_of and load_table over instance->resources (an FdscCsvResource). */
+FDSC_CSV_TABLE_ADAPTER(FdscReferenceTable, fdsc_reference_table_load, fdsc_reference_table_destroy, vr_table_file)
 
 /* MotionReference._publish(t): the pose, published all or none, then the stroke bookkeeping. */
 static int publish(FdscInstance *instance, ReferenceModelState *s, double t, char *message, size_t message_size) {
@@ -110,13 +87,8 @@ int fdsc_model_initialize(FdscInstance *instance, void *state, char *message, si
     return publish(instance, s, instance->time, message, message_size);
 }
 
-int fdsc_model_refresh(FdscInstance *instance, void *state, char *message, size_t message_size) {
-    (void)instance;
-    (void)state;
-    (void)message;
-    (void)message_size;
-    return 0; /* no inputs */
-}
+/* No inputs. */
+FDSC_MODEL_WITHOUT_FEEDTHROUGH
 
 int fdsc_model_step(FdscInstance *instance, void *state, double t, double dt, char *message, size_t message_size) {
     return publish(instance, (ReferenceModelState *)state, t + dt, message, message_size);

@@ -145,13 +145,8 @@ int fdsc_model_initialize(FdscInstance *instance, void *state, char *message, si
     return publish(instance, s, message, message_size);
 }
 
-int fdsc_model_refresh(FdscInstance *instance, void *state, char *message, size_t message_size) {
-    (void)instance;
-    (void)state;
-    (void)message;
-    (void)message_size;
-    return 0; /* no direct feedthrough */
-}
+/* No direct feedthrough. */
+FDSC_MODEL_WITHOUT_FEEDTHROUGH
 
 int fdsc_model_step(FdscInstance *instance, void *state, double t, double dt, char *message, size_t message_size) {
     CueingModelState *s = (CueingModelState *)state;

@@ -682,6 +682,10 @@ int fdsc_publish(FdscInstance *instance, const uint32_t vr[], const double value
     return 0;
 }
 
+void fdsc_publish_count(FdscInstance *instance, uint32_t vr, double count) {
+    instance->values[vr].integer = (int32_t)(count > 2147483647.0 ? 2147483647.0 : count);
+}
+
 int fdsc_refuse_new_parameters(const FdscInstance *instance, uint32_t last_known_vr, char *message,
                                size_t message_size) {
     uint32_t vr;

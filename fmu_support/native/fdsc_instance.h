@@ -176,6 +176,9 @@ FDSC_INTERNAL FdscStatus fdsc_state_deserialize(FdscInstance *instance, const un
 FDSC_INTERNAL int fdsc_publish(FdscInstance *instance, const uint32_t vr[], const double value[], size_t n,
                                char *message, size_t message_size);
 
+/* A count (>= 0) as an Integer output: count, saturated at 2147483647 (the most an fmi2Integer holds). */
+FDSC_INTERNAL void fdsc_publish_count(FdscInstance *instance, uint32_t vr, double count);
+
 /* Variables are appended to the tables (fmu_support/variables.py): an adapter written for the table up to
  * last_known_vr calls this at initialization, so that a parameter appended later (a feature of the Python
  * flavour its C core does not have yet) is refused unless it holds its start value. Nonzero with
@@ -191,6 +194,16 @@ FDSC_INTERNAL size_t fdsc_model_state_size(void);
 FDSC_INTERNAL int fdsc_model_initialize(FdscInstance *instance, void *state, char *message, size_t message_size);
 /* Recompute the outputs that depend directly on inputs (called lazily before outputs are read). */
 FDSC_INTERNAL int fdsc_model_refresh(FdscInstance *instance, void *state, char *message, size_t message_size);
+/* The fdsc_model_refresh of an adapter without direct feedthrough (no inputs, or every output a state or
+ * a held value): nothing to recompute. Expand it at file scope, without a semicolon. */
+#define FDSC_MODEL_WITHOUT_FEEDTHROUGH                                                                     \
+    int fdsc_model_refresh(FdscInstance *instance, void *state, char *message, size_t message_size) {     \
+        (void)instance;                                                                                     \
+        (void)state;                                                                                        \
+        (void)message;                                                                                      \
+        (void)message_size;                                                                                 \
+        return 0;                                                                                           \
+    }
 /* Advance from t by dt [s] and publish; on failure the layer restores the state and the values. */
 FDSC_INTERNAL int fdsc_model_step(FdscInstance *instance, void *state, double t, double dt, char *message,
                                   size_t message_size);

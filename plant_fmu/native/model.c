@@ -28,12 +28,11 @@ size_t fdsc_model_state_size(void) { return sizeof(PlantState); }
  * the applied forces, all or none; then end_stop_hits. */
 static int publish(FdscInstance *instance, FdscPlatform *platform, char *message, size_t message_size) {
     double outputs[15];
-    long long hits = platform->state.end_stop_hits;
     if (fdsc_platform_publish(platform, outputs, message, message_size) ||
         fdsc_publish(instance, OUTPUT_VRS, outputs, 15, message, message_size)) {
         return 1;
     }
-    FDSC_INTEGER_VALUE(instance, vr_end_stop_hits) = (int32_t)(hits > 2147483647LL ? 2147483647LL : hits);
+    fdsc_publish_count(instance, vr_end_stop_hits, (double)platform->state.end_stop_hits);
     return 0;
 }
 
@@ -83,13 +82,8 @@ int fdsc_model_initialize(FdscInstance *instance, void *state, char *message, si
     return publish(instance, &s->platform, message, message_size);
 }
 
-int fdsc_model_refresh(FdscInstance *instance, void *state, char *message, size_t message_size) {
-    (void)instance;
-    (void)state;
-    (void)message;
-    (void)message_size;
-    return 0; /* no direct feedthrough: every output is a state or a held value */
-}
+/* No direct feedthrough: every output is a state or a held value. */
+FDSC_MODEL_WITHOUT_FEEDTHROUGH
 
 int fdsc_model_step(FdscInstance *instance, void *state, double t, double dt, char *message, size_t message_size) {
     PlantState *s = (PlantState *)state;

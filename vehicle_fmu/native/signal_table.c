@@ -10,11 +10,6 @@ static const char *const HEADER[1 + FDSC_SIGNAL_TABLE_COLUMNS] = {"time",    "f_
                                                                   "omega_x", "omega_y", "omega_z"};
 static const FdscCsvFormat TABLE_FORMAT = {"vehicle table", 1 + FDSC_SIGNAL_TABLE_COLUMNS, HEADER};
 
-int fdsc_signal_table_read_bytes(const char *path, size_t max_bytes, unsigned char **data, size_t *size,
-                                 char *message, size_t message_size) {
-    return fdsc_csv_read_bytes(TABLE_FORMAT.kind, path, max_bytes, data, size, message, message_size);
-}
-
 void fdsc_signal_table_destroy(FdscSignalTable *table) {
     if (table != NULL) {
         free((void *)table->times);
@@ -62,7 +57,8 @@ int fdsc_signal_table_load(const char *path, FdscSignalTable **table, char *mess
     unsigned char *data = NULL;
     size_t size = 0;
     int status;
-    if (fdsc_signal_table_read_bytes(path, FDSC_CSV_MAX_BYTES, &data, &size, message, message_size) != 0) {
+    if (fdsc_csv_read_bytes(TABLE_FORMAT.kind, path, FDSC_CSV_MAX_BYTES, &data, &size, message, message_size)
+        != 0) {
         return 1;
     }
     status = fdsc_signal_table_parse(path, data, size, FDSC_CSV_MAX_ROWS, table, message, message_size);

@@ -19,16 +19,12 @@ typedef struct FdscSignalTable {
     const double *columns[FDSC_SIGNAL_TABLE_COLUMNS]; /* [6][rows] */
 } FdscSignalTable;
 
-/* read_table_bytes (see fdsc_csv_read_bytes; messages say "vehicle table"). */
-int fdsc_signal_table_read_bytes(const char *path, size_t max_bytes, unsigned char **data, size_t *size,
-                                 char *message, size_t message_size);
-
 /* parse_table(path, data) with at most max_rows data rows (FDSC_CSV_MAX_ROWS); *table on success
  * (free with fdsc_signal_table_destroy). */
 int fdsc_signal_table_parse(const char *path, const unsigned char *data, size_t size, size_t max_rows,
                             FdscSignalTable **table, char *message, size_t message_size);
 
-/* load_table(path): read_table_bytes + parse_table with the default limits. */
+/* load_table(path): read_table_bytes (fdsc_csv_read_bytes) + parse_table with the default limits. */
 int fdsc_signal_table_load(const char *path, FdscSignalTable **table, char *message, size_t message_size);
 
 /* resolve_table_file(table_file, resources) (see fdsc_csv_resolve_file). */

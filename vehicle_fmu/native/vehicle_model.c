@@ -35,31 +35,8 @@ size_t fdsc_model_state_size(void) {
     return sizeof(VehicleModelState);
 }
 
-/* The reader's load and destroy over a void pointer (instance->resources holds an FdscCsvResource). */
-static int load_any(const char *path, void **table, char *message, size_t message_size) {
-    FdscSignalTable *loaded = NULL;
-    const int status = fdsc_signal_table_load(path, &loaded, message, message_size);
-    *table = loaded;
-    return status;
-}
-
-static void destroy_any(void *table) {
-    fdsc_signal_table_destroy((FdscSignalTable *)table);
-}
-
-void fdsc_model_release(FdscInstance *instance) {
-    fdsc_csv_resource_release(&instance->resources, destroy_any);
-}
-
-static const FdscSignalTable *table_of(const FdscInstance *instance) {
-    return (const FdscSignalTable *)fdsc_csv_resource_table(instance->resources);
-}
-
-/* load_table(resolve_table_file(table_file, resources)) unless that file is the one already loaded. */
-static int load_table(FdscInstance *instance, int reuse, char *message, size_t message_size) {
-    return fdsc_csv_resource_load(&instance->resources, FDSC_STRING_VALUE(instance, vr_table_file),
-                                  instance->resource_dir, reuse, load_any, destroy_any, message, message_size);
-}
+/* fdsc_model_release, table_of and load_table over instance->resources (an FdscCsvResource). */
+FDSC_CSV_TABLE_ADAPTER(FdscSignalTable, fdsc_signal_table_load, fdsc_signal_table_destroy, vr_table_file)
 
 /* The table declares the fields where the core expects them (appended variables go at the end). */
 static int check_names(char *message, size_t message_size) {
@@ -112,7 +89,6 @@ static int publish(FdscInstance *instance, const VehicleModelState *s, char *mes
     double values[REAL_OUTPUT_COUNT];
     uint32_t vrs[REAL_OUTPUT_COUNT];
     const FdscSignalTable *table = table_of(instance);
-    double hits;
     uint32_t i;
     if (fdsc_vehicle_signals(&s->model, table, &s->simulation, sample, message, message_size) ||
         fdsc_vehicle_preview(&s->model, table, &s->simulation, values + FDSC_VEHICLE_SAMPLE_SIZE - 2, message,
@@ -126,9 +102,8 @@ static int publish(FdscInstance *instance, const VehicleModelState *s, char *mes
     if (fdsc_publish(instance, vrs, values, REAL_OUTPUT_COUNT, message, message_size)) {
         return 1;
     }
-    hits = sample[FDSC_SAMPLE_CONE_HITS];
     FDSC_INTEGER_VALUE(instance, vr_manoeuvre_phase) = (int32_t)sample[FDSC_SAMPLE_MANOEUVRE_PHASE];
-    FDSC_INTEGER_VALUE(instance, vr_cone_hits) = (int32_t)(hits > 2147483647.0 ? 2147483647.0 : hits);
+    fdsc_publish_count(instance, vr_cone_hits, sample[FDSC_SAMPLE_CONE_HITS]);
     return 0;
 }
 
@@ -176,13 +151,8 @@ int fdsc_model_initialize(FdscInstance *instance, void *state, char *message, si
     return publish(instance, s, message, message_size);
 }
 
-int fdsc_model_refresh(FdscInstance *instance, void *state, char *message, size_t message_size) {
-    (void)instance;
-    (void)state;
-    (void)message;
-    (void)message_size;
-    return 0; /* no inputs */
-}
+/* No inputs. */
+FDSC_MODEL_WITHOUT_FEEDTHROUGH
 
 int fdsc_model_step(FdscInstance *instance, void *state, double t, double dt, char *message, size_t message_size) {
     VehicleModelState *s = (VehicleModelState *)state;

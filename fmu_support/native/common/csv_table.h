@@ -86,4 +86,30 @@ const void *fdsc_csv_resource_table(const void *resources);
 /* Destroy the table and free the FdscCsvResource of *resources (NULL is ignored); *resources becomes NULL. */
 void fdsc_csv_resource_release(void **resources, FdscCsvTableDestroy destroy);
 
+/* The table adapter of an FMU that keeps one table of type Type in instance->resources, read by
+ * load_function (int (const char *, Type **, char *, size_t)) and freed by destroy_function from the file
+ * its String parameter table_vr names. Defines the layer's fdsc_model_release and the adapter's static
+ * table_of(instance) (NULL when none is loaded) and load_table(instance, reuse, message, message_size)
+ * (load_table(resolve_table_file(table_file, resources)) unless reuse is set and that file is the one
+ * already loaded). Expand it once at file scope, after fdsc_instance.h, without a semicolon. */
+#define FDSC_CSV_TABLE_ADAPTER(Type, load_function, destroy_function, table_vr)                               \
+    static int fdsc_csv_adapter_load(const char *path, void **table, char *message, size_t message_size) {  \
+        Type *loaded = NULL;                                                                                \
+        const int status = load_function(path, &loaded, message, message_size);                             \
+        *table = loaded;                                                                                    \
+        return status;                                                                                      \
+    }                                                                                                       \
+    static void fdsc_csv_adapter_destroy(void *table) { destroy_function((Type *)table); }                  \
+    void fdsc_model_release(FdscInstance *instance) {                                                       \
+        fdsc_csv_resource_release(&instance->resources, fdsc_csv_adapter_destroy);                          \
+    }                                                                                                       \
+    static const Type *table_of(const FdscInstance *instance) {                                             \
+        return (const Type *)fdsc_csv_resource_table(instance->resources);                                  \
+    }                                                                                                       \
+    static int load_table(FdscInstance *instance, int reuse, char *message, size_t message_size) {          \
+        return fdsc_csv_resource_load(&instance->resources, FDSC_STRING_VALUE(instance, table_vr),          \
+                                      instance->resource_dir, reuse, fdsc_csv_adapter_load,                 \
+                                      fdsc_csv_adapter_destroy, message, message_size);                     \
+    }
+
 #endif
