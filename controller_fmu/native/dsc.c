@@ -194,26 +194,20 @@ int fdsc_dsc_paper_evaluate(const FdscDscController *controller, FdscDscState *s
                             const double dq_ref[4], const double q[4], const double dq[4], FdscDscOutput *out,
                             char *message, size_t message_size) {
     const double k2_eff = fdsc_dsc_k2_effective(&controller->gains);
-    const double limits[4] = {controller->F_max, controller->F_max, controller->F_max, controller->tau_max};
     FdscDscOutput result;
-    double M[4][4];
-    double h[4];
-    double D[4];
+    FdscDscNominal nominal;
     double bracket[4];
     double m_term[4];
     int i;
-    if (fdsc_dsc_surfaces(controller, state, q_ref, dq_ref, q, dq, &result, message, message_size) != 0) {
-        return 1;
-    }
-    if (fdsc_dsc_nominal(controller, q, dq, M, h, D, message, message_size) != 0) {
+    if (fdsc_dsc_start(controller, state, q_ref, dq_ref, q, dq, &result, &nominal, message, message_size) != 0) {
         return 1;
     }
     for (i = 0; i < 4; i++) {
         bracket[i] = result.dx2d[i] - k2_eff * result.e2[i];
     }
     for (i = 0; i < 4; i++) { /* _mat_vec: left to right from 0.0 */
-        m_term[i] =
-            0.0 + M[i][0] * bracket[0] + M[i][1] * bracket[1] + M[i][2] * bracket[2] + M[i][3] * bracket[3];
+        const double *row = nominal.M[i];
+        m_term[i] = 0.0 + row[0] * bracket[0] + row[1] * bracket[1] + row[2] * bracket[2] + row[3] * bracket[3];
     }
     for (i = 0; i < 4; i++) {
         if (controller->use_fuzzy) {
@@ -227,9 +221,10 @@ int fdsc_dsc_paper_evaluate(const FdscDscController *controller, FdscDscState *s
         }
     }
     for (i = 0; i < 4; i++) {
-        const double u_raw = h[i] + D[i] + m_term[i] + result.F_ff[i];
-        const double upper = u_raw < limits[i] ? u_raw : limits[i]; /* min(limit, u_raw): NaN gives limit */
-        const double lower = -limits[i];
+        const double u_raw = nominal.h[i] + nominal.D[i] + m_term[i] + result.F_ff[i];
+        const double limit = nominal.limits[i];
+        const double upper = u_raw < limit ? u_raw : limit; /* min(limit, u_raw): NaN gives limit */
+        const double lower = -limit;
         result.u_unsaturated[i] = u_raw;
         result.u[i] = upper > lower ? upper : lower; /* max(-limit, ...) */
         result.saturated[i] = result.u[i] != u_raw;
@@ -251,13 +246,9 @@ int fdsc_dsc_reference_to_joint_space(const FdscRobot *robot, const double pose_
     }
     fdsc_inverse_kinematics(robot->a, robot->l0, pose_ref[0], pose_ref[1], pose_ref[2], legs);
     fdsc_inverse_rates(robot->a, pose_ref[1], pose_ref[2], dpose_ref[0], dpose_ref[1], dpose_ref[2], rates);
-    q_ref[0] = legs[0];
-    q_ref[1] = legs[1];
-    q_ref[2] = legs[2];
+    memcpy(q_ref, legs, sizeof legs); /* the legs, then the turntable's gamma */
     q_ref[3] = pose_ref[3];
-    dq_ref[0] = rates[0];
-    dq_ref[1] = rates[1];
-    dq_ref[2] = rates[2];
+    memcpy(dq_ref, rates, sizeof rates);
     dq_ref[3] = dpose_ref[3];
     return 0;
 }

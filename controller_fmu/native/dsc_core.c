@@ -146,3 +146,17 @@ int fdsc_dsc_filter_advance(const FdscDscController *controller, FdscDscState *s
     memcpy(state->x2d, x2d, sizeof x2d);
     return 0;
 }
+
+int fdsc_dsc_start(const FdscDscController *controller, FdscDscState *state, const double q_ref[4],
+                   const double dq_ref[4], const double q[4], const double dq[4], FdscDscOutput *out,
+                   FdscDscNominal *nominal, char *message, size_t message_size) {
+    if (fdsc_dsc_surfaces(controller, state, q_ref, dq_ref, q, dq, out, message, message_size) != 0
+        || fdsc_dsc_nominal(controller, q, dq, nominal->M, nominal->h, nominal->D, message, message_size) != 0) {
+        return 1;
+    }
+    nominal->limits[0] = controller->F_max;
+    nominal->limits[1] = controller->F_max;
+    nominal->limits[2] = controller->F_max;
+    nominal->limits[3] = controller->tau_max;
+    return 0;
+}

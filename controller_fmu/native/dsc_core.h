@@ -93,6 +93,21 @@ int fdsc_dsc_surfaces(const FdscDscController *controller, FdscDscState *state, 
                       const double dq_ref[4], const double q[4], const double dq[4], FdscDscOutput *out,
                       char *message, size_t message_size);
 
+/* What both laws' own terms are built on: the nominal model at the measured state (fdsc_dsc_nominal) and
+ * the limits of the commands (F_max for the legs, tau_max for the turntable). */
+typedef struct FdscDscNominal {
+    double M[4][4];
+    double h[4];
+    double D[4];
+    double limits[4];
+} FdscDscNominal;
+
+/* The start of both laws' evaluate: fdsc_dsc_surfaces into out, then fdsc_dsc_nominal into *nominal with
+ * the limits. Returns 0, or 1 with the first failure's message. */
+int fdsc_dsc_start(const FdscDscController *controller, FdscDscState *state, const double q_ref[4],
+                   const double dq_ref[4], const double q[4], const double dq[4], FdscDscOutput *out,
+                   FdscDscNominal *nominal, char *message, size_t message_size);
+
 /* DSCController.advance(dt): x2d += dt (xbar2 - x2d)/tau (explicit Euler). Fails, state unchanged, with
  * "dt must be finite and > 0 s, got 0.0", "advance called before any evaluate: the filter state x2d is
  * not initialized", or for dt >= 2 tau "communication step dt = 0.2 s is too long for the DSC filter

@@ -50,27 +50,21 @@ int fdsc_observer_dsc_evaluate(const FdscDscController *controller, FdscDscState
                                const double dq[4], FdscDscOutput *out, char *message, size_t message_size) {
     const double k2_eff = fdsc_dsc_k2_effective(&controller->gains);
     const double *bandwidth = controller->bandwidth;
-    const double limits[4] = {controller->F_max, controller->F_max, controller->F_max, controller->tau_max};
     FdscDscOutput result;
-    double M[4][4];
-    double h[4];
-    double D[4];
+    FdscDscNominal nominal;
     double momentum[4];
     double p[4];
     double z_base[4];
     double bracket[4];
     double m_term[4];
     int i;
-    if (fdsc_dsc_surfaces(controller, state, q_ref, dq_ref, q, dq, &result, message, message_size) != 0) {
+    if (fdsc_dsc_start(controller, state, q_ref, dq_ref, q, dq, &result, &nominal, message, message_size) != 0) {
         return 1;
     }
     for (i = 0; i < 4; i++) {
         result.s[i] = dq[i] - result.xbar2[i];
     }
-    if (fdsc_dsc_nominal(controller, q, dq, M, h, D, message, message_size) != 0) {
-        return 1;
-    }
-    mat_vec((const double(*)[4])M, dq, momentum);
+    mat_vec((const double(*)[4])nominal.M, dq, momentum);
     for (i = 0; i < 4; i++) {
         p[i] = bandwidth[i] * momentum[i];
     }
@@ -81,7 +75,7 @@ int fdsc_observer_dsc_evaluate(const FdscDscController *controller, FdscDscState
     memcpy(z_base, state->z, sizeof z_base);
     for (i = 0; i < 4; i++) {
         const double raw = state->z[i] - p[i];
-        result.d_hat[i] = clip(raw, limits[i]);
+        result.d_hat[i] = clip(raw, nominal.limits[i]);
         if (result.d_hat[i] != raw) { /* back-calculation: the state follows the clipped estimate */
             z_base[i] = result.d_hat[i] + p[i];
         }
@@ -89,17 +83,17 @@ int fdsc_observer_dsc_evaluate(const FdscDscController *controller, FdscDscState
     for (i = 0; i < 4; i++) {
         bracket[i] = result.dx2d[i] - k2_eff * result.s[i];
     }
-    mat_vec((const double(*)[4])M, bracket, m_term);
+    mat_vec((const double(*)[4])nominal.M, bracket, m_term);
     for (i = 0; i < 4; i++) {
-        result.u_unsaturated[i] = h[i] + D[i] + m_term[i] + result.d_hat[i];
-        result.u[i] = clip(result.u_unsaturated[i], limits[i]);
+        result.u_unsaturated[i] = nominal.h[i] + nominal.D[i] + m_term[i] + result.d_hat[i];
+        result.u[i] = clip(result.u_unsaturated[i], nominal.limits[i]);
         result.saturated[i] = result.u[i] != result.u_unsaturated[i];
         result.F_ff[i] = 0.0;
     }
     /* observer input: the command the actuators receive (after saturation), so nothing winds up */
     memcpy(state->z_base, z_base, sizeof state->z_base);
     for (i = 0; i < 4; i++) {
-        state->z_rate[i] = bandwidth[i] * (result.u[i] - h[i] - D[i] - result.d_hat[i]);
+        state->z_rate[i] = bandwidth[i] * (result.u[i] - nominal.h[i] - nominal.D[i] - result.d_hat[i]);
     }
     *out = result;
     return 0;
