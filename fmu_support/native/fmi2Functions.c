@@ -181,11 +181,15 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return unsupported(c, "fmi2CancelStep", "fmi2DoStep never returns fmi2Pending");
 }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
-    (void)s;
-    (void)value;
-    return unsupported(c, "fmi2GetStatus", "fmi2DoStep never returns fmi2Pending");
-}
+/* A status getter that answers no kind: logs "<function> is not supported by <model>: <why>", fmi2Error. */
+#define UNSUPPORTED_STATUS(function, Value, why)                                                           \
+    fmi2Status function(fmi2Component c, const fmi2StatusKind s, Value *value) {                         \
+        (void)s;                                                                                         \
+        (void)value;                                                                                     \
+        return unsupported(c, #function, why);                                                           \
+    }
+
+UNSUPPORTED_STATUS(fmi2GetStatus, fmi2Status, "fmi2DoStep never returns fmi2Pending")
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
     if (c && s == fmi2LastSuccessfulTime && value) {
@@ -195,11 +199,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
     return unsupported(c, "fmi2GetRealStatus", "only fmi2LastSuccessfulTime is answered");
 }
 
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s;
-    (void)value;
-    return unsupported(c, "fmi2GetIntegerStatus", "there is no Integer status");
-}
+UNSUPPORTED_STATUS(fmi2GetIntegerStatus, fmi2Integer, "there is no Integer status")
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
     if (c && s == fmi2Terminated && value) {
@@ -209,8 +209,4 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
     return unsupported(c, "fmi2GetBooleanStatus", "only fmi2Terminated is answered");
 }
 
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
-    (void)s;
-    (void)value;
-    return unsupported(c, "fmi2GetStringStatus", "fmi2DoStep never returns fmi2Pending");
-}
+UNSUPPORTED_STATUS(fmi2GetStringStatus, fmi2String, "fmi2DoStep never returns fmi2Pending")
