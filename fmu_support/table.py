@@ -53,33 +53,32 @@ class TableFormat:
         return TableError(f"{self.kind} {path!r}, line {line}: {message}")
 
 
+def _digits_end(text: str, i: int) -> int:
+    """The index after the run of ASCII digits that starts at text[i]."""
+    while i < len(text) and text[i] in _DIGITS:
+        i += 1
+    return i
+
+
 def is_decimal_number(text: str) -> bool:
     """[+-] digits [. digits] [e [+-] digits] with at least one mantissa digit (what the C reader accepts)."""
     n = len(text)
-    i = 0
-    if i < n and text[i] in "+-":
-        i += 1
-    digits = 0
-    while i < n and text[i] in _DIGITS:
-        i += 1
-        digits += 1
+    i = 1 if n and text[0] in "+-" else 0
+    end = _digits_end(text, i)
+    digits = end - i
+    i = end
     if i < n and text[i] == ".":
-        i += 1
-        while i < n and text[i] in _DIGITS:
-            i += 1
-            digits += 1
+        end = _digits_end(text, i + 1)
+        digits += end - (i + 1)
+        i = end
     if digits == 0:
         return False
     if i < n and text[i] in "eE":
-        i += 1
-        if i < n and text[i] in "+-":
-            i += 1
-        exponent_digits = 0
-        while i < n and text[i] in _DIGITS:
-            i += 1
-            exponent_digits += 1
-        if exponent_digits == 0:
+        i += 2 if i + 1 < n and text[i + 1] in "+-" else 1
+        end = _digits_end(text, i)
+        if end == i:
             return False
+        i = end
     return i == n
 
 
