@@ -523,7 +523,8 @@ int fdsc_cueing_step(FdscCueing *core, FdscCueingState *state, const double inpu
     FdscPythonError error = {NULL};
     const FdscCueingDiscrete *m;
     double raw[6];
-    double limits[6];
+    const double limits[6] = {s->force_limit, s->force_limit, s->heave_limit,
+                              s->rate_limit,  s->rate_limit,  s->rate_limit};
     double u[6];
     double forces[2];
     double rates[2];
@@ -546,12 +547,6 @@ int fdsc_cueing_step(FdscCueing *core, FdscCueingState *state, const double inpu
     raw[3] = s->scale_rate * inputs[3];
     raw[4] = s->scale_rate * inputs[4];
     raw[5] = s->scale_rate * inputs[5];
-    limits[0] = s->force_limit;
-    limits[1] = s->force_limit;
-    limits[2] = s->heave_limit;
-    limits[3] = s->rate_limit;
-    limits[4] = s->rate_limit;
-    limits[5] = s->rate_limit;
     for (i = 0; i < 6; i++) {
         u[i] = clip(raw[i], limits[i]);
         if (raw[i] > limits[i] || raw[i] < -limits[i]) {

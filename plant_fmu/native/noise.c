@@ -13,6 +13,7 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #define PI      3.141592653589793          /* math.pi */
 #define TWO_PI  (2.0 * PI)                 /* noise.TWO_PI */
@@ -134,14 +135,11 @@ int fdsc_measurement_noise_validate(const FdscMeasurementNoise *noise, char *mes
 /* MeasurementNoise.deviations */
 void fdsc_measurement_noise_deviations(const FdscMeasurementNoise *noise,
                                        double deviations[FDSC_NOISE_CHANNELS]) {
-    deviations[0] = noise->noise_l;
-    deviations[1] = noise->noise_l;
-    deviations[2] = noise->noise_l;
-    deviations[3] = noise->noise_gamma;
-    deviations[4] = noise->noise_dl;
-    deviations[5] = noise->noise_dl;
-    deviations[6] = noise->noise_dl;
-    deviations[7] = noise->noise_dgamma;
+    const double length = noise->noise_l;
+    const double rate = noise->noise_dl;
+    const double values[FDSC_NOISE_CHANNELS] = {length, length, length, noise->noise_gamma,
+                                                rate,   rate,   rate,   noise->noise_dgamma};
+    memcpy(deviations, values, sizeof values);
 }
 
 /* MeasurementNoise.enabled */

@@ -300,14 +300,8 @@ int fdsc_platform_derivative(FdscPlatform *platform, double t, const double y[8]
     if (fdsc_solve_spd4(m, rhs, ddq, message, message_size)) {
         return 1;
     }
-    dy[0] = y[4];
-    dy[1] = y[5];
-    dy[2] = y[6];
-    dy[3] = y[7];
-    dy[4] = ddq[0];
-    dy[5] = ddq[1];
-    dy[6] = ddq[2];
-    dy[7] = ddq[3];
+    memcpy(dy, y + 4, 4 * sizeof(double)); /* dy = (dq, ddq) */
+    memcpy(dy + 4, ddq, 4 * sizeof(double));
     return 0;
 }
 
