@@ -64,6 +64,9 @@ OUTPUT_ORDER = (
 RATE_NAMES = ("dl1", "dl2", "dl3", "dgamma")
 """Names of the joint rates q_dot = [dl1, dl2, dl3, dgamma] [m/s, rad/s] in the generated code."""
 
+ANGLE_FUNCTIONS = (("sa", "sin", "alpha"), ("ca", "cos", "alpha"), ("sb", "sin", "beta"), ("cb", "cos", "beta"))
+"""The symbols sa, ca, sb, cb as the generated code computes them from the panel tilt alpha, beta [rad]."""
+
 TARGET = Path(__file__).with_name("dynamics_generated.py")
 """File written by ``python -m plant_fmu.generate_dynamics``."""
 
@@ -347,11 +350,8 @@ def generate_source() -> str:
         "    P follows PARAMETER_ORDER; alpha, beta [rad] is the panel tilt; dl1..dl3 [m/s], dgamma [rad/s].",
         '    """',
         "    " + ", ".join(PARAMETER_ORDER) + " = P",
-        "    sa = math.sin(alpha)",
-        "    ca = math.cos(alpha)",
-        "    sb = math.sin(beta)",
-        "    cb = math.cos(beta)",
     ]
+    lines += [f"    {name} = math.{function}({angle})" for name, function, angle in ANGLE_FUNCTIONS]
     for name, code in temporaries:
         lines.append(f"    {name} = {code}")
     for name, code in results:
@@ -522,12 +522,7 @@ def generate_c_source() -> str:
     for name in PARAMETER_ORDER:
         if name in used:
             lines.append(f"    const double {name} = P[FDSC_PARAM_{_c_name(name)}];")
-    lines += [
-        "    const double sa = sin(alpha);",
-        "    const double ca = cos(alpha);",
-        "    const double sb = sin(beta);",
-        "    const double cb = cos(beta);",
-    ]
+    lines += [f"    const double {name} = {function}({angle});" for name, function, angle in ANGLE_FUNCTIONS]
     for name, code in temporaries:
         lines.append(f"    const double {name} = {c_expression(code)};")
     for name, code in results:
