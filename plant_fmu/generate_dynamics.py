@@ -64,7 +64,12 @@ OUTPUT_ORDER = (
 RATE_NAMES = ("dl1", "dl2", "dl3", "dgamma")
 """Names of the joint rates q_dot = [dl1, dl2, dl3, dgamma] [m/s, rad/s] in the generated code."""
 
-ANGLE_FUNCTIONS = (("sa", "sin", "alpha"), ("ca", "cos", "alpha"), ("sb", "sin", "beta"), ("cb", "cos", "beta"))
+ANGLE_FUNCTIONS = (
+    ("sa", "sin", "alpha"),
+    ("ca", "cos", "alpha"),
+    ("sb", "sin", "beta"),
+    ("cb", "cos", "beta"),
+)
 """The symbols sa, ca, sb, cb as the generated code computes them from the panel tilt alpha, beta [rad]."""
 
 TARGET = Path(__file__).with_name("dynamics_generated.py")
