@@ -218,8 +218,6 @@ static int steps(const FdscReferenceSettings *settings, double t, double pose[8]
 void fdsc_reference_table_pose(const FdscReferenceTable *table, double t, double pose[8]) {
     const double *times = table->times;
     const size_t n = table->rows;
-    size_t lo = 0;
-    size_t hi = n;
     size_t i;
     size_t c;
     double h;
@@ -233,15 +231,7 @@ void fdsc_reference_table_pose(const FdscReferenceTable *table, double t, double
         }
         return;
     }
-    while (lo < hi) { /* bisect.bisect_right(times, t) */
-        const size_t mid = lo + (hi - lo) / 2;
-        if (t < times[mid]) {
-            hi = mid;
-        } else {
-            lo = mid + 1;
-        }
-    }
-    i = lo - 1;
+    i = fdsc_csv_interval(times, n, t);
     h = times[i + 1] - times[i];
     a = (times[i + 1] - t) / h;
     b = (t - times[i]) / h;
@@ -308,38 +298,27 @@ int fdsc_reference_read_table_bytes(const char *path, size_t max_bytes, unsigned
 }
 
 void fdsc_reference_table_destroy(FdscReferenceTable *table) {
-    if (table != NULL) {
-        free((void *)table->times);
-        free(table);
-    }
+    fdsc_csv_free_table(table, table != NULL ? table->times : NULL);
 }
 
 int fdsc_reference_table_parse(const char *path, const unsigned char *data, size_t size, size_t max_rows,
                                FdscReferenceTable **table, char *message, size_t message_size) {
-    double *rows = NULL; /* [row_count][5], row-major */
+    double *block = NULL; /* [9][row_count]: times, the 4 columns, their 4 curvatures */
+    double *work = NULL;
     size_t row_count = 0;
     size_t i;
-    double *block = NULL;
-    double *work = NULL;
     FdscReferenceTable *result = NULL;
     int status = 1;
-    if (fdsc_csv_parse(&TABLE_FORMAT, path, data, size, max_rows, &rows, &row_count, message, message_size)
+    if (fdsc_csv_parse_columns(&TABLE_FORMAT, path, data, size, max_rows, 9, &block, &row_count, message,
+                               message_size)
         != 0) {
         return 1;
     }
     result = (FdscReferenceTable *)malloc(sizeof *result);
-    block = (double *)malloc(9 * row_count * sizeof(double));
     work = (double *)malloc(3 * row_count * sizeof(double));
-    if (result == NULL || block == NULL || work == NULL) {
+    if (result == NULL || work == NULL) {
         fdsc_csv_fail(message, message_size, TABLE_FORMAT.kind, path, 0, "out of memory");
         goto done;
-    }
-    for (i = 0; i < row_count; i++) {
-        size_t c;
-        block[i] = rows[5 * i];
-        for (c = 0; c < 4; c++) {
-            block[(1 + c) * row_count + i] = rows[5 * i + 1 + c];
-        }
     }
     for (i = 0; i < 4; i++) {
         if (natural_spline_curvatures(block, block + (1 + i) * row_count, row_count,
@@ -359,7 +338,6 @@ int fdsc_reference_table_parse(const char *path, const unsigned char *data, size
     block = NULL;
     status = 0;
 done:
-    free(rows);
     free(work);
     free(block);
     free(result);

@@ -11,39 +11,25 @@ static const char *const HEADER[1 + FDSC_SIGNAL_TABLE_COLUMNS] = {"time",    "f_
 static const FdscCsvFormat TABLE_FORMAT = {"vehicle table", 1 + FDSC_SIGNAL_TABLE_COLUMNS, HEADER};
 
 void fdsc_signal_table_destroy(FdscSignalTable *table) {
-    if (table != NULL) {
-        free((void *)table->times);
-        free(table);
-    }
+    fdsc_csv_free_table(table, table != NULL ? table->times : NULL);
 }
 
 int fdsc_signal_table_parse(const char *path, const unsigned char *data, size_t size, size_t max_rows,
                             FdscSignalTable **table, char *message, size_t message_size) {
-    const size_t width = 1 + FDSC_SIGNAL_TABLE_COLUMNS;
-    double *rows = NULL; /* [row_count][7], row-major */
+    double *block = NULL; /* column-major: times, then each signal */
     size_t row_count = 0;
-    double *block;
     FdscSignalTable *result;
-    size_t i;
     size_t c;
-    if (fdsc_csv_parse(&TABLE_FORMAT, path, data, size, max_rows, &rows, &row_count, message, message_size)
+    if (fdsc_csv_parse_columns(&TABLE_FORMAT, path, data, size, max_rows, TABLE_FORMAT.columns, &block, &row_count,
+                               message, message_size)
         != 0) {
         return 1;
     }
     result = (FdscSignalTable *)malloc(sizeof *result);
-    block = (double *)malloc(width * row_count * sizeof(double));
-    if (result == NULL || block == NULL) {
-        free(rows);
-        free(result);
+    if (result == NULL) {
         free(block);
         return fdsc_csv_fail(message, message_size, TABLE_FORMAT.kind, path, 0, "out of memory");
     }
-    for (i = 0; i < row_count; i++) { /* column-major: times, then each signal */
-        for (c = 0; c < width; c++) {
-            block[c * row_count + i] = rows[width * i + c];
-        }
-    }
-    free(rows);
     result->rows = row_count;
     result->times = block;
     for (c = 0; c < FDSC_SIGNAL_TABLE_COLUMNS; c++) {
@@ -73,8 +59,6 @@ int fdsc_signal_table_resolve_file(const char *table_file, const char *resources
 void fdsc_signal_table_signals(const FdscSignalTable *table, double t, double signals[FDSC_SIGNAL_TABLE_COLUMNS]) {
     const double *times = table->times;
     const size_t n = table->rows;
-    size_t lo = 0;
-    size_t hi = n;
     size_t i;
     size_t c;
     double u;
@@ -85,15 +69,7 @@ void fdsc_signal_table_signals(const FdscSignalTable *table, double t, double si
         }
         return;
     }
-    while (lo < hi) { /* bisect.bisect_right(times, t) */
-        const size_t mid = (lo + hi) / 2;
-        if (t < times[mid]) {
-            hi = mid;
-        } else {
-            lo = mid + 1;
-        }
-    }
-    i = lo - 1;
+    i = fdsc_csv_interval(times, n, t);
     u = (t - times[i]) / (times[i + 1] - times[i]); /* strictly increasing times: never a zero divisor */
     for (c = 0; c < FDSC_SIGNAL_TABLE_COLUMNS; c++) {
         const double *column = table->columns[c];

@@ -445,6 +445,51 @@ done:
     return status;
 }
 
+int fdsc_csv_parse_columns(const FdscCsvFormat *format, const char *path, const unsigned char *data, size_t size,
+                           size_t max_rows, size_t block_columns, double **block, size_t *rows, char *message,
+                           size_t message_size) {
+    const size_t width = format->columns;
+    double *values = NULL; /* [row_count][width], row-major */
+    size_t row_count = 0;
+    size_t i;
+    size_t c;
+    if (fdsc_csv_parse(format, path, data, size, max_rows, &values, &row_count, message, message_size) != 0) {
+        return 1;
+    }
+    *block = (double *)malloc(block_columns * row_count * sizeof(double));
+    if (*block == NULL) {
+        free(values);
+        return fdsc_csv_fail(message, message_size, format->kind, path, 0, "out of memory");
+    }
+    for (i = 0; i < row_count; i++) {
+        for (c = 0; c < width; c++) {
+            (*block)[c * row_count + i] = values[width * i + c];
+        }
+    }
+    free(values);
+    *rows = row_count;
+    return 0;
+}
+
+void fdsc_csv_free_table(void *table, const double *block) {
+    free((void *)block);
+    free(table);
+}
+
+size_t fdsc_csv_interval(const double *times, size_t n, double t) {
+    size_t lo = 0;
+    size_t hi = n;
+    while (lo < hi) { /* bisect.bisect_right(times, t) */
+        const size_t mid = lo + (hi - lo) / 2;
+        if (t < times[mid]) {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    return lo - 1;
+}
+
 /* ------------------------------------------------------------------------------------------ file names */
 
 /* Copy a + b (b of length nb) into out; 1 when it does not fit. */

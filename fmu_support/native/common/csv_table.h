@@ -47,6 +47,21 @@ int fdsc_csv_read_bytes(const char *kind, const char *path, size_t max_bytes, un
 int fdsc_csv_parse(const FdscCsvFormat *format, const char *path, const unsigned char *data, size_t size,
                    size_t max_rows, double **values, size_t *rows, char *message, size_t message_size);
 
+/* fdsc_csv_parse into the storage of a table: on success *block (malloc'ed, free() it) holds block_columns
+ * (>= format->columns) columns of *rows numbers each, column-major: the format's columns (the times first),
+ * then block_columns - format->columns columns left for the reader (uninitialized). */
+int fdsc_csv_parse_columns(const FdscCsvFormat *format, const char *path, const unsigned char *data, size_t size,
+                           size_t max_rows, size_t block_columns, double **block, size_t *rows, char *message,
+                           size_t message_size);
+
+/* The interval of t in a table's strictly increasing times[n], for times[0] < t < times[n - 1]: the i with
+ * times[i] <= t < times[i + 1] (bisect.bisect_right(times, t) - 1). */
+size_t fdsc_csv_interval(const double *times, size_t n, double t);
+
+/* Free a table's block (from fdsc_csv_parse_columns) and the table struct that points into it; NULL is
+ * ignored. */
+void fdsc_csv_free_table(void *table, const double *block);
+
 /* "<kind> <repr(path)>[, line <line>]: <printf text>" into message (line 0: no line). Returns 1. */
 int fdsc_csv_fail(char *message, size_t message_size, const char *kind, const char *path, size_t line,
                   const char *format, ...)
