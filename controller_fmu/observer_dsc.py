@@ -241,13 +241,13 @@ def make_controller(
     gains: DSCGains | None = None,
     channels: Sequence[FuzzyChannel] | None = None,
     use_fuzzy: bool = True,
-    nominal_model: int = NOMINAL_REDUCED,
-    F_max: float = 2000.0,
-    tau_max: float = 300.0,
+    *,
     control_law: int = LAW_PAPER,
     observer: ObserverGains | None = None,
+    **limits: Any,
 ) -> DSCController:
-    """The controller core for ``control_law``: 0 the paper's (Fuzzy-)DSC, 1 observer DSC.
+    """The controller core for ``control_law``: 0 the paper's (Fuzzy-)DSC, 1 observer DSC; ``limits``
+    (``nominal_model``, ``F_max``, ``tau_max``) go to the law as keywords, with the law's defaults.
 
     Refuses a contradictory combination (control_law = 1 with use_fuzzy true) naming both values.
     """
@@ -256,5 +256,5 @@ def make_controller(
             f"control_law must be 0 (paper DSC / Fuzzy-DSC) or 1 (observer DSC), got {control_law!r}"
         )
     if control_law == LAW_PAPER:
-        return DSCController(params, gains, channels, use_fuzzy, nominal_model, F_max, tau_max)
-    return ObserverDSCController(params, gains, observer, channels, use_fuzzy, nominal_model, F_max, tau_max)
+        return DSCController(params, gains, channels, use_fuzzy, **limits)
+    return ObserverDSCController(params, gains, observer, channels, use_fuzzy, **limits)
