@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import hashlib
 import math
@@ -515,3 +516,225 @@ def test_the_generic_runner_is_given_its_metrics_and_its_system(tmp_path, fmu_di
             metrics=paper.SWEEP_METRICS,
         )
     assert not (tmp_path / "o.csv").exists()
+
+
+# ------------------------------------------------------------------------------------------ a remote cluster
+AUDIT_PRELOAD = '''
+"""Preloaded into the test's Dask workers: refuse and log every open of a path in the client's folder."""
+import os
+import sys
+
+FORBIDDEN = os.environ["FDSC_TEST_CLIENT_FOLDER"]
+LOG = os.environ["FDSC_TEST_OPEN_LOG"]
+
+
+def _hook(event, args):
+    if event not in ("open", "os.listdir", "os.scandir") or not args:
+        return
+    path = args[0]
+    if isinstance(path, (str, bytes)) and os.fsdecode(path).startswith(FORBIDDEN):
+        descriptor = os.open(LOG, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o600)
+        os.write(descriptor, (os.fsdecode(path) + "\\n").encode())
+        os.close(descriptor)
+        raise PermissionError(f"the test forbids this worker to open {os.fsdecode(path)}")
+
+
+sys.addaudithook(_hook)
+'''
+
+
+def _wait_for(predicate, timeout: float, what: str) -> None:
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(0.05)
+
+
+@pytest.fixture
+def remote_cluster(tmp_path):
+    """A scheduler and two workers as separate `dask` processes on 127.0.0.1, their working directory and
+    local directory a fresh folder beside the client's, the client's folder forbidden to them (an audit
+    hook preloaded into each worker refuses and logs every open of a path in it); all killed at the end."""
+    pytest.importorskip("dask.distributed")
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    dask = Path(sys.executable).with_name("dask")
+    if not dask.is_file():
+        pytest.skip(f"{dask} is not installed (the sweep extra)")
+    client_folder = tmp_path / "client"
+    worker_folder = tmp_path / "workers"
+    client_folder.mkdir()
+    worker_folder.mkdir()
+    preload = worker_folder / "forbid_client_folder.py"
+    preload.write_text(AUDIT_PRELOAD)
+    open_log = worker_folder / "forbidden_opens.log"
+    environment = {
+        **os.environ,
+        **{
+            f"DASK_{k.upper().replace('.', '__').replace('-', '_')}": str(v)
+            for k, v in sw.QUIET_CLUSTER.items()
+        },
+        "FDSC_TEST_CLIENT_FOLDER": str(client_folder),
+        "FDSC_TEST_OPEN_LOG": str(open_log),
+    }
+    environment.pop("FDSC_CACHE_DIR", None)
+    scheduler_file = worker_folder / "scheduler.json"
+    processes: list[subprocess.Popen] = []
+
+    def start(*arguments: str, log_name: str) -> subprocess.Popen:
+        handle = open(worker_folder / log_name, "wb")
+        process = subprocess.Popen(
+            [str(dask), *arguments],
+            cwd=worker_folder,
+            env=environment,
+            stdout=handle,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+        handle.close()
+        processes.append(process)
+        return process
+
+    try:
+        start(
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(scheduler_file),
+            log_name="scheduler.log",
+        )
+        _wait_for(lambda: scheduler_file.is_file() and scheduler_file.stat().st_size > 0, 60, "the scheduler")
+        _wait_for(lambda: "address" in json.loads(scheduler_file.read_text() or "{}"), 10, "its address")
+        address = json.loads(scheduler_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        workers = []
+        for name in ("w1", "w2"):
+            local = worker_folder / name
+            local.mkdir()
+            workers.append(
+                start(
+                    "worker",
+                    address,
+                    "--name",
+                    name,
+                    "--host",
+                    "127.0.0.1",
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                    "--local-directory",
+                    str(local),
+                    "--preload",
+                    str(preload),
+                    "--death-timeout",
+                    "60",
+                    log_name=f"{name}.log",
+                )
+            )
+        yield address, workers, client_folder, worker_folder, open_log
+    finally:
+        for process in reversed(processes):
+            if process.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(process.pid, signal.SIGKILL)
+        for process in processes:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                process.wait(timeout=10)
+
+
+@pytest.mark.slow  # a scheduler and two worker processes
+def test_remote_cluster_without_shared_files_survives_a_dead_worker(
+    tmp_path, built, native_dir, remote_cluster
+):
+    """The client's SSP and FMU folder exist only in its own folder, which the workers may not open: the
+    sweep sends the files to them (content-addressed, cached in their local directory); a worker killed
+    mid-sweep loses no finished run and the sweep completes on the other, every run on file once."""
+    import os
+    import shutil
+    import signal
+    import threading
+
+    from dask.distributed import Client
+
+    address, workers, client_folder, worker_folder, open_log = remote_cluster
+    ssp = client_folder / "only-here" / "Platform.ssp"
+    ssp.parent.mkdir()
+    shutil.copy(built / "FuzzyDSCPlatformNative.ssp", ssp)
+    fmus = client_folder / "fmus"
+    shutil.copytree(native_dir, fmus)
+    with Client(address, timeout="30s") as client:
+        client.wait_for_workers(2, timeout=60)
+        assert {w["host"] for w in client.scheduler_info()["workers"].values()} == {"127.0.0.1"}
+
+    # --fmu-dir: the FMUs of the client's folder, equal to a serial sweep of the same files
+    runs = Sweep.grid({"plant.m_h": [40.0, 80.0], "controller.use_fuzzy": [True, False]})
+    remote = run_paper_sweep(
+        runs,
+        fmu_dir=fmus,
+        stop_time=STOP,
+        output=client_folder / "fmus.csv",
+        scheduler=address,
+        progress=False,
+    )
+    serial = run_paper_sweep(
+        runs, fmu_dir=fmus, stop_time=STOP, output=client_folder / "serial.csv", serial=True, progress=False
+    )
+    assert all(r["status"] == "ok" for r in remote)
+    assert [_metrics(r) for r in remote] == [_metrics(r) for r in serial]
+    assert {r["system"] for r in remote} == {f"paper:{fmus.resolve()}"}  # the client's name of the system
+
+    # the SSP; worker w1 killed once 20 runs are on file
+    out = client_folder / "ssp.csv"
+    masses = [i * 1.5 for i in range(100)]
+    sweep = Sweep.grid({"plant.m_h": masses, "controller.use_fuzzy": [False, True]})
+    stop = threading.Event()
+    killed: list[int] = []
+
+    def kill_when_running() -> None:
+        while not stop.is_set():
+            if out.is_file() and len(out.read_text().splitlines()) > 20:
+                os.kill(workers[0].pid, signal.SIGKILL)
+                killed.append(len(_file_rows(out)))
+                return
+            stop.wait(0.01)
+
+    killer = threading.Thread(target=kill_when_running, daemon=True)
+    killer.start()
+    try:
+        rows = run_paper_sweep(sweep, ssp=ssp, stop_time=10.0, output=out, scheduler=address, progress=False)
+    finally:
+        stop.set()
+        killer.join(timeout=10)
+    assert killed and killed[0] < len(sweep), "the worker was not killed mid-sweep"
+    assert workers[0].wait(timeout=10) == -signal.SIGKILL
+    assert len(rows) == len(sweep) and all(r["status"] == "ok" for r in rows), [
+        r["error"] for r in rows if r["status"] != "ok"
+    ][:3]
+    on_file = [r["run_id"] for r in _file_rows(out)]
+    assert sorted(on_file) == sorted(r["run_id"] for r in rows)  # every run once: none lost, none twice
+    assert len({r["worker"] for r in rows}) == 2  # both workers ran some before w1 died
+    resumed = run_paper_sweep(sweep, ssp=ssp, stop_time=10.0, output=out, scheduler=address, progress=False)
+    assert all(r["skipped"] for r in resumed)
+
+    # the workers opened nothing of the client's folder; their cached copies are the client's files
+    assert not open_log.exists(), open_log.read_text()
+    cached = sorted(worker_folder.glob("w*/**/fdsc-sweep-files/*/Platform.ssp"))
+    assert cached and all(p.read_bytes() == ssp.read_bytes() for p in cached)
+    assert all(oct(p.parent.parent.stat().st_mode & 0o777) == "0o700" for p in cached)
+    cached_fmus = sorted(worker_folder.glob("w*/**/fdsc-sweep-files/*/Platform4DOF.fmu"))
+    assert cached_fmus and all(
+        p.read_bytes() == (fmus / "Platform4DOF.fmu").read_bytes() for p in cached_fmus
+    )

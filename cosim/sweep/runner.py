@@ -1,9 +1,12 @@
 """Running a sweep: settings, resume from the journal, serial or Dask distributed execution, the rows.
 
 ``serial=True`` runs in this process.  Otherwise the runs go to Dask distributed: an existing cluster
-(``scheduler='tcp://host:port'``; the workers need fdsc installed and the FMU/SSP paths readable) or a
-``LocalCluster`` started for the sweep with one single-threaded worker process per core (the FMUs run
-Python under the GIL, so threads would not help).  A failed run never stops the sweep; its row holds the
+(``scheduler='tcp://host:port'``; the workers need fdsc installed and nothing else) or a ``LocalCluster``
+started for the sweep with one single-threaded worker process per core (the FMUs run Python under the GIL,
+so threads would not help).  On either, the system's files (the SSP, or the FMUs of a folder) are read
+here once, scattered to every worker and cached there by their SHA-256 (:mod:`~cosim.sweep.transfer`): the
+workers need no shared filesystem.  A worker that dies mid-sweep loses no finished run (each is on file as
+it ends); the scheduler gives its runs to the other workers.  A failed run never stops the sweep; its row holds the
 error.  Re-running a sweep into the same file skips every run id already there (failed ones too, unless
 ``retry_failed``); a file whose rows for the same ids were computed with another stop time, step, error
 window or system is refused rather than mixed.
@@ -27,6 +30,7 @@ from ..paths import SWEEP_OUTPUT
 from ..results import format_cell
 from .journal import append_row, parse_cell, read_journal, table_columns, write_journal, write_parquet
 from .spec import Sweep, SweepMetrics, prepare_runs
+from .transfer import make_bundle
 from .worker import (
     MAX_ERROR_TEXT,
     FolderSystem,
@@ -305,8 +309,14 @@ def _run_distributed(
             "distributed sweeps need dask[distributed] (pip install 'fdsc[sweep]'); or run with --serial"
         ) from None
     token = uuid.uuid4().hex[:8]
+    try:
+        bundle = make_bundle(job.source)
+    except OSError as exc:
+        raise SweepError(f"cannot read the sweep's system files: {exc}") from None
     with _quiet_dask(), _client(scheduler, workers) as client:
         futures = {}
+        # the system's files, once to every worker (a worker that joins later fetches them from a peer)
+        files = client.scatter(bundle, broadcast=True, hash=False)
         try:
             for rid, parameters in todo:
                 future = client.submit(
@@ -315,6 +325,7 @@ def _run_distributed(
                     job.settings,
                     parameters,
                     job.metrics,
+                    files,
                     key=f"fdsc-sweep-{token}-{rid}",
                     pure=False,
                 )
@@ -336,6 +347,7 @@ def _run_distributed(
             pending = [f for f in futures if not f.done()]
             if pending:
                 client.cancel(pending)
+            files.release()
 
 
 @contextlib.contextmanager

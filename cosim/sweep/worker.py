@@ -26,6 +26,7 @@ from ..paths import require_fmus
 from ..ssp import load_ssp
 from ..system import System
 from .spec import SweepMetrics
+from .transfer import Bundle, localize, materialize
 
 log = logging.getLogger(__name__)
 
@@ -140,13 +141,17 @@ def pool_key(source: SystemSource, settings: Mapping[str, float], metrics: Sweep
     return (source, float(settings["stop_time"]), float(settings["step"]), tuple(metrics.record))
 
 
-def _acquire(source: SystemSource, settings: Mapping[str, float], metrics: SweepMetrics) -> CoSimulation:
+def _acquire(
+    source: SystemSource, settings: Mapping[str, float], metrics: SweepMetrics, bundle: Bundle | None = None
+) -> CoSimulation:
     global _ATEXIT_REGISTERED
     key = pool_key(source, settings, metrics)
     with _POOL_LOCK:
         idle = _POOL.get(key)
         if idle:
             return idle.pop()
+    if bundle is not None:  # the files sent by the client: written or checked by content before each load
+        materialize(bundle)
     options = RunOptions(
         stop_time=float(settings["stop_time"]),
         step=float(settings["step"]),
@@ -175,19 +180,27 @@ def effective_window_start(start: float, stop_time: float) -> float:
 
 
 def execute_run(
-    source: SystemSource, settings: Mapping[str, float], parameters: Mapping[str, Any], metrics: SweepMetrics
+    source: SystemSource,
+    settings: Mapping[str, float],
+    parameters: Mapping[str, Any],
+    metrics: SweepMetrics,
+    bundle: Bundle | None = None,
 ) -> dict:
     """Run one parameter set with this process's pooled simulation; never raises for a failed run.
 
     Returns status, metrics, wall time, worker and, on failure, the error text and its time.  This is the
-    function the Dask workers execute: arguments and result are plain data.
+    function the Dask workers execute: arguments and result are plain data.  With ``bundle`` (the system's
+    files sent by the client, :mod:`~cosim.sweep.transfer`) the system is loaded from this process's copy
+    of them and ``source.path`` is never opened.
     """
     worker = f"{socket.gethostname()}:{os.getpid()}"
     started = time.perf_counter()
     cpu_started = time.thread_time()  # the FMUs run in the calling thread
     sim = None
     try:
-        sim = _acquire(source, settings, metrics)
+        if bundle is not None:
+            source = localize(source, bundle)
+        sim = _acquire(source, settings, metrics, bundle)
         result = sim.run(parameters=dict(parameters))
         stop = float(settings["stop_time"])
         values = metrics.compute(result, effective_window_start(float(settings["window_start"]), stop), stop)
