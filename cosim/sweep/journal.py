@@ -1,5 +1,5 @@
 """The results file of a sweep: a CSV journal, one row per run, appended (flushed and fsynced) as each run
-finishes, so that a killed sweep loses only the runs in flight.
+finishes (runs that finish together: one fsync), so that a killed sweep loses only the runs in flight.
 
 Columns: :data:`HEAD_COLUMNS`, the swept parameters (``instance.variable``), the metrics plug-in's columns,
 :data:`TAIL_COLUMNS`. The last row of a run id wins; a file with repeated ids or a partial last line is
@@ -113,10 +113,16 @@ def write_journal(path: Path, columns: list[str], rows: Iterable[Row]) -> None:
 
 def append_row(path: Path, columns: list[str], row: Row) -> None:
     """Append one run's row (values formatted as cells) and make it durable."""
+    append_rows(path, columns, (row,))
+
+
+def append_rows(path: Path, columns: list[str], rows: Iterable[Row]) -> None:
+    """Append the rows of runs that finished together and make them durable with one fsync (a sweep
+    appends what the cluster returned while it wrote the previous batch: one fsync per batch, not per run)."""
     with path.open("a", newline="") as handle:
-        csv.DictWriter(handle, fieldnames=columns, restval="", extrasaction="ignore").writerow(
-            {k: format_cell(v) for k, v in row.items()}
-        )
+        writer = csv.DictWriter(handle, fieldnames=columns, restval="", extrasaction="ignore")
+        for row in rows:
+            writer.writerow({k: format_cell(v) for k, v in row.items()})
         handle.flush()
         os.fsync(handle.fileno())
 

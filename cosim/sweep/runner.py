@@ -28,7 +28,7 @@ from ..errors import OptionsError, SweepError
 from ..master import RunOptions
 from ..paths import SWEEP_OUTPUT
 from ..results import format_cell
-from .journal import append_row, parse_cell, read_journal, table_columns, write_journal, write_parquet
+from .journal import append_rows, parse_cell, read_journal, table_columns, write_journal, write_parquet
 from .spec import Sweep, SweepMetrics, prepare_runs
 from .transfer import make_bundle
 from .worker import (
@@ -46,8 +46,10 @@ log = logging.getLogger(__name__)
 
 DEFAULT_OUTPUT = SWEEP_OUTPUT
 
-OnRow = Callable[[str, dict[str, Any], Mapping[str, Any]], None]
-"""Called with (run id, parameters, outcome of :func:`~cosim.sweep.worker.execute_run`) per finished run."""
+Outcome = tuple[str, dict[str, Any], Mapping[str, Any]]
+"""(run id, parameters, outcome of :func:`~cosim.sweep.worker.execute_run`) of a finished run."""
+OnRows = Callable[[list[Outcome]], None]
+"""Called with the runs that finished since the last call (one per call in a serial sweep)."""
 
 
 @dataclass(frozen=True)
@@ -159,23 +161,27 @@ def run_sweep(
         else:
             todo.append((rid, parameters))
 
-    def finished(rid: str, parameters: dict[str, Any], outcome: Mapping[str, Any]) -> None:
-        row: dict[str, Any] = {
-            "run_id": rid,
-            **parameters,
-            **metrics.derive(parameters),
-            **{m: None for m in metrics.columns},
-            "stop_time_s": stop,
-            "step_s": dt,
-            "window_start_s": window,
-            "system": description,
-            "failed_at_s": None,
-            "error": None,
-            **outcome,
-        }
-        append_row(journal, columns, row)
-        row["skipped"] = False
-        table[rid] = row
+    def finished(batch: list[Outcome]) -> None:
+        made = [
+            {
+                "run_id": rid,
+                **parameters,
+                **metrics.derive(parameters),
+                **{m: None for m in metrics.columns},
+                "stop_time_s": stop,
+                "step_s": dt,
+                "window_start_s": window,
+                "system": description,
+                "failed_at_s": None,
+                "error": None,
+                **outcome,
+            }
+            for rid, parameters, outcome in batch
+        ]
+        append_rows(journal, columns, made)
+        for row in made:
+            row["skipped"] = False
+            table[row["run_id"]] = row
 
     if todo:
         _execute(todo, job, serial, scheduler, workers, progress, finished)
@@ -208,7 +214,7 @@ def _execute(
     scheduler: str | None,
     workers: int | None,
     progress: bool | None,
-    finished: OnRow,
+    finished: OnRows,
 ) -> None:
     """Run ``todo`` with a progress bar (on a terminal, or when ``progress``)."""
     from tqdm import tqdm  # optional at run time: the bar
@@ -217,27 +223,28 @@ def _execute(
     bar = tqdm(total=len(todo), unit="run", desc="sweep", disable=not show, dynamic_ncols=True)
     failed = 0
 
-    def on_row(rid: str, parameters: dict[str, Any], outcome: Mapping[str, Any]) -> None:
+    def on_rows(batch: list[Outcome]) -> None:
         nonlocal failed
-        finished(rid, parameters, outcome)
-        failed += outcome.get("status") != "ok"
-        bar.update(1)
+        finished(batch)
+        failed += sum(outcome.get("status") != "ok" for _, _, outcome in batch)
+        bar.update(len(batch))
         if failed:
             bar.set_postfix(failed=failed)
 
     try:
         if serial:
-            _run_serial(todo, job, on_row)
+            _run_serial(todo, job, on_rows)
         else:
-            _run_distributed(todo, job, scheduler, workers, on_row)
+            _run_distributed(todo, job, scheduler, workers, on_rows)
     finally:
         bar.close()
 
 
-def _run_serial(todo: list[tuple[str, dict[str, Any]]], job: Job, on_row: OnRow) -> None:
+def _run_serial(todo: list[tuple[str, dict[str, Any]]], job: Job, on_rows: OnRows) -> None:
     try:
         for rid, parameters in todo:
-            on_row(rid, parameters, execute_run(job.source, job.settings, parameters, job.metrics))
+            outcome = execute_run(job.source, job.settings, parameters, job.metrics)
+            on_rows([(rid, parameters, outcome)])
     finally:
         release_simulations(pool_key(job.source, job.settings, job.metrics))
 
@@ -299,9 +306,16 @@ def _run_distributed(
     job: Job,
     scheduler: str | None,
     workers: int | None,
-    on_row: OnRow,
+    on_rows: OnRows,
 ) -> None:
-    """Submit every run to the cluster at ``scheduler`` (or a local one) and hand each outcome to ``on_row``."""
+    """Submit every run to the cluster at ``scheduler`` (or a local one); hand the outcomes to ``on_rows`` in
+    the batches they finish in.
+
+    One ``client.map`` call submits the runs (one graph, one message to the scheduler, the runs in the
+    sweep's order), and ``as_completed(..., with_results=True).batches()`` collects the results in the
+    client's event loop and yields whatever finished while the journal wrote the previous batch, so the
+    client neither waits on a round trip per run nor fsyncs per run.
+    """
     try:
         from dask.distributed import as_completed  # optional: the sweep extra
     except ImportError:
@@ -314,35 +328,37 @@ def _run_distributed(
     except OSError as exc:
         raise SweepError(f"cannot read the sweep's system files: {exc}") from None
     with _quiet_dask(), _client(scheduler, workers) as client:
-        futures = {}
         # the system's files, once to every worker (a worker that joins later fetches them from a peer)
         files = client.scatter(bundle, broadcast=True, hash=False)
+        futures = client.map(
+            execute_run,
+            [job.source] * len(todo),
+            [job.settings] * len(todo),
+            [parameters for _, parameters in todo],
+            [job.metrics] * len(todo),
+            bundle=files,
+            key=[f"fdsc-sweep-{token}-{rid}" for rid, _ in todo],
+            pure=False,
+        )
+        runs = {future.key: run for future, run in zip(futures, todo)}
         try:
-            for rid, parameters in todo:
-                future = client.submit(
-                    execute_run,
-                    job.source,
-                    job.settings,
-                    parameters,
-                    job.metrics,
-                    files,
-                    key=f"fdsc-sweep-{token}-{rid}",
-                    pure=False,
-                )
-                futures[future] = (rid, parameters)
-            for future in as_completed(futures):
-                rid, parameters = futures[future]
-                try:
-                    outcome = future.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. a worker killed by a crashing FMU
-                    outcome = {
-                        "status": "failed",
-                        "error": f"the worker failed: {type(exc).__name__}: {exc}"[:MAX_ERROR_TEXT],
-                        "wall_time_s": None,
-                        "cpu_time_s": None,
-                        "worker": None,
-                    }
-                on_row(rid, parameters, outcome)
+            for batch in as_completed(futures, with_results=True, raise_errors=False).batches():
+                outcomes = []
+                for future, result in batch:
+                    rid, parameters = runs[future.key]
+                    if future.status == "finished":
+                        outcome = result
+                    else:  # e.g. the run's task failed on every worker it was given (crashing FMU)
+                        error = result[1] if isinstance(result, tuple) else result
+                        outcome = {
+                            "status": "failed",
+                            "error": f"the worker failed: {type(error).__name__}: {error}"[:MAX_ERROR_TEXT],
+                            "wall_time_s": None,
+                            "cpu_time_s": None,
+                            "worker": None,
+                        }
+                    outcomes.append((rid, parameters, outcome))
+                on_rows(outcomes)
         finally:
             pending = [f for f in futures if not f.done()]
             if pending:
