@@ -12,6 +12,7 @@ README's Python API has always found them.
 
 from __future__ import annotations
 
+import functools
 import gc
 import logging
 import math
@@ -116,6 +117,14 @@ class RunOptions:
 
 
 def _versions() -> dict[str, str]:
+    """The versions in a result's metadata (a copy: the caller may change it)."""
+    return dict(_installed_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _installed_versions() -> dict[str, str]:
+    """Read once per process: importlib.metadata parses each package's METADATA file on every call (0.4 ms
+    of a 0.9 ms sweep run's set-up with the native FMUs)."""
     out = {}
     for package in ("fdsc", "fmpy", "pythonfmu"):
         try:
