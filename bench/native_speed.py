@@ -50,7 +50,7 @@ from _common import (
     repetitions,
 )
 from cosim_speed import LIBCOSIM_CHILD, run_child
-from sweep_scaling import busy_cores
+from sweep_scaling import busy_cores, wait_for_idle
 
 NATIVE_DIR = ROOT / "build" / "fmus-native"
 NATIVE_SSP = ROOT / "build" / "FuzzyDSCPlatformNative.ssp"
@@ -382,13 +382,16 @@ def run_set_up(runs: int) -> list[str]:
     ]
 
 
-def sweep(n_runs: int, folder: Path) -> list[str]:
+def sweep(n_runs: int, folder: Path, idle_wait: float = 300.0) -> list[str]:
+    """The sweep of (e) and where its time goes: the runs on the workers, the rest (cluster start, the
+    system's files sent to the workers, scheduling, results back), and the journal's appends timed alone."""
     from cosim import sweep as sw
+    from cosim.sweep.journal import append_row
     from fdsc_apps.paper import run_paper_sweep
 
     masses = [i * (1500.0 / 9.8) / (n_runs // 2 - 1) for i in range(n_runs // 2)]
     runs = sw.Sweep.grid({"plant.m_h": masses, "controller.use_fuzzy": [False, True]})
-    busy = busy_cores()
+    busy, waited = wait_for_idle(idle_wait)  # the machine is shared: the figure is for 2 free cores
     started = time.perf_counter()
     rows = run_paper_sweep(
         runs,
@@ -402,7 +405,14 @@ def sweep(n_runs: int, folder: Path) -> list[str]:
     wall = time.perf_counter() - started
     failed = [r for r in rows if r["status"] != "ok"]
     cpu = sum(r["cpu_time_s"] or 0.0 for r in rows)
-    target = 120.0 * n_runs / 1000
+    on_workers = sum(r["wall_time_s"] for r in rows)
+    columns = list(rows[0])
+    journal = folder / "journal_alone.csv"
+    appended = time.perf_counter()
+    for row in rows:
+        append_row(journal, columns, row)
+    journal_time = time.perf_counter() - appended
+    target = 20.0 * n_runs / 1000
     out = [
         line(
             f"native.sweep {len(rows)} runs of 10 s on the native SSP, 2 workers (cluster start included)",
@@ -412,11 +422,18 @@ def sweep(n_runs: int, folder: Path) -> list[str]:
         ),
         line(
             "  native.sweep per run on the workers (mean)",
-            sum(r["wall_time_s"] for r in rows) / len(rows),
+            on_workers / len(rows),
             "s",
         ),
+        line("  native.sweep the runs' time on the workers / 2 (the floor on 2 cores)", on_workers / 2, "s"),
+        line(
+            "  native.sweep the rest: cluster start, files to the workers, scheduling, results back",
+            wall - on_workers / 2,
+            "s",
+        ),
+        line(f"  native.sweep the journal's {len(rows)} appends (fsynced) alone", journal_time, "s"),
         line("  native.sweep CPU share of the runs (CPU time / wall time)", cpu / wall, "cores"),
-        line("  native.sweep cores busy with other processes before it", busy, ""),
+        line(f"  native.sweep cores busy with other processes before it (waited {waited:.0f} s)", busy, ""),
     ]
     if failed:
         out.append(f"  note: {len(failed)} runs failed, first: {failed[0]['error']}")
