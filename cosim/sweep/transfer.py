@@ -21,12 +21,9 @@ import threading
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path, PurePosixPath
-from typing import TYPE_CHECKING
+from typing import Any
 
 from ..errors import SweepError
-
-if TYPE_CHECKING:
-    from .worker import SystemSource
 
 CACHE_ENV = "FDSC_CACHE_DIR"
 """Environment variable naming the workers' file cache (default: the Dask worker's local directory, else
@@ -62,8 +59,9 @@ def _safe_relative(name: str) -> PurePosixPath:
     return path
 
 
-def make_bundle(source: SystemSource) -> Bundle:
-    """The files ``source`` loads its system from, read here (on the client)."""
+def make_bundle(source: Any) -> Bundle:
+    """The files ``source`` (a :class:`~cosim.sweep.worker.SystemSource`) loads its system from, read here
+    (on the client)."""
     path = Path(source.path)
     files: list[tuple[str, bytes]] = []
     if source.kind == "ssp":
@@ -123,7 +121,7 @@ def cache_root() -> Path:
 
 def _worker_local_directory() -> Path | None:
     try:
-        from distributed import get_worker  # optional: only inside a Dask worker
+        from dask.distributed import get_worker  # optional: only inside a Dask worker
     except ImportError:
         return None
     try:
@@ -136,7 +134,7 @@ def bundle_folder(bundle: Bundle) -> Path:
     return cache_root() / bundle.digest
 
 
-def localize(source: SystemSource, bundle: Bundle) -> SystemSource:
+def localize(source: Any, bundle: Bundle) -> Any:
     """``source`` pointing at the bundle's copy in this process's cache (nothing written yet)."""
     folder = bundle_folder(bundle)
     return replace(source, path=str(folder / bundle.root) if bundle.root else str(folder))
