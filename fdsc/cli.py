@@ -68,21 +68,62 @@ def cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
-def load_system(ssp: str | None, parameter_set: str | None, allow_external_files: bool = False) -> System:
-    """The system to run: an SSP (given or the built default) or, without one, the built-in paper loop."""
+def load_system(
+    ssp: str | None,
+    parameter_set: str | None,
+    allow_external_files: bool = False,
+    flavour: str | None = None,
+) -> System:
+    """The system to run: an SSP (given, or the built one of ``flavour``: native when built, else Python,
+    :func:`fmu_export.flavours.built_system`) or, without a built SSP, the paper loop of the flavour's FMUs.
+    Its ``metadata['flavour']`` names the flavour of its FMUs; ``metadata['flavour_note']`` says why the
+    default flavour was not taken, when it was not."""
     from cosim.paths import require_fmus
     from cosim.ssp import load_ssp
-    from fmu_export.paths import DEFAULT_SSP, FMU_DIR
+    from fmu_export.flavours import built_system, flavour_of
 
-    path = Path(ssp) if ssp else (DEFAULT_SSP if DEFAULT_SSP.exists() else None)
-    if path is not None:
-        return load_ssp(path, parameter_set=parameter_set, allow_external_files=allow_external_files)
-    if parameter_set:
-        raise CommandError("--parameter-set needs an SSP; run 'fdsc build' first or name the .ssp file")
-    from fdsc_apps.scenario import FMU_STEMS, paper_system
+    note = None
+    if ssp:
+        if flavour is not None:
+            raise CommandError("--flavour picks the built SSP: give it without an SSP argument")
+        system = load_ssp(Path(ssp), parameter_set=parameter_set, allow_external_files=allow_external_files)
+    else:
+        built = built_system("paper", flavour)
+        note = built.note
+        if built.ssp is not None:
+            system = load_ssp(
+                built.ssp, parameter_set=parameter_set, allow_external_files=allow_external_files
+            )
+        else:
+            if parameter_set:
+                raise CommandError(
+                    "--parameter-set needs an SSP; run 'fdsc build' first or name the .ssp file"
+                )
+            from fdsc_apps.scenario import FMU_STEMS, paper_system
 
-    require_fmus(FMU_DIR, FMU_STEMS)
-    return paper_system(FMU_DIR)
+            require_fmus(built.fmu_dir, FMU_STEMS)
+            system = paper_system(built.fmu_dir)
+    system.metadata["flavour"] = flavour_of(system)
+    if note:
+        system.metadata["flavour_note"] = note
+    return system
+
+
+def _say_flavour(system: System, quiet: bool, where: str) -> None:
+    """The fallback note on stderr, and unless ``quiet`` the flavour run on stdout."""
+    note = system.metadata.get("flavour_note")
+    if note:
+        print(f"fdsc: note: {note}", file=sys.stderr)
+    if not quiet:
+        print(f"flavour: {system.metadata.get('flavour')} ({where})")
+
+
+def _system_name(system: System) -> str:
+    ssp = system.metadata.get("ssp")
+    if ssp:
+        return str(ssp)
+    folders = sorted({str(Path(c.fmu).parent) for c in system.components.values()})
+    return ", ".join(folders)
 
 
 def _run_options(args: argparse.Namespace, system: System, output: Path | None) -> dict[str, Any]:
@@ -109,10 +150,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     from cosim.master import simulate
     from cosim.results import statistics_line
 
-    system = load_system(args.ssp, args.parameter_set, args.allow_external_files)
+    system = load_system(args.ssp, args.parameter_set, args.allow_external_files, args.flavour)
     for key, value in args.set or ():
         system.set(key, value)
     output = Path(args.output)
+    _say_flavour(system, args.quiet, _system_name(system))
     result = simulate(system, **_run_options(args, system, output))
     if not args.quiet:
         print(statistics_line(result.statistics))
@@ -217,12 +259,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if not getattr(args, "debug", False):
         for logger in quiet_logs:
             logger.setLevel(logging.CRITICAL)
+    ssp, fmu_dir, flavour, where = _sweep_system(args)
+    if not args.quiet:
+        print(f"flavour: {flavour} ({where})")
     started = time.perf_counter()
     try:
         rows = run_paper_sweep(
             sweep,
-            ssp=args.ssp,
-            fmu_dir=args.fmu_dir,
+            ssp=ssp,
+            fmu_dir=fmu_dir,
             stop_time=args.stop_time,
             step=args.step,
             output=output,
@@ -260,6 +305,25 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if failed else 0  # every row is on file either way; a script or CI job sees the failures
 
 
+def _sweep_system(args: argparse.Namespace) -> tuple[str | None, str | None, str, str]:
+    """(ssp, fmu_dir, flavour, where) of a sweep: the ones given, else the built ones of ``--flavour``."""
+    from fdsc_apps.scenario import FMU_STEMS
+    from fmu_export.flavours import archive_flavour, built_system, folder_flavour
+
+    if args.ssp is not None or args.fmu_dir is not None:
+        if args.flavour is not None:
+            raise SweepError("--flavour picks the built SSP: give it without --ssp and --fmu-dir")
+        if args.ssp is not None:
+            return args.ssp, None, archive_flavour(Path(args.ssp)), str(args.ssp)
+        return None, args.fmu_dir, folder_flavour(Path(args.fmu_dir), FMU_STEMS), str(args.fmu_dir)
+    built = built_system("paper", args.flavour, FMU_STEMS)
+    if built.note:
+        print(f"fdsc: note: {built.note}", file=sys.stderr)
+    if built.ssp is not None:
+        return str(built.ssp), None, built.flavour, str(built.ssp)
+    return None, str(built.fmu_dir), built.flavour, str(built.fmu_dir)
+
+
 # ---------------------------------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -285,6 +349,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _add_flavour(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument(
+        "--flavour",
+        choices=("native", "python"),
+        help=f"without an SSP: {what} of this flavour (default: native when built, else python, with a note)",
+    )
+
+
 def _add_build(sub: Any) -> None:
     p = sub.add_parser("build", help="build the FMUs (and the SSP archive) into build/")
     p.add_argument("--dest", type=Path, default=BUILD_DIR, help="output folder (default: build/)")
@@ -305,8 +377,13 @@ def _add_build(sub: Any) -> None:
 
 
 def _add_run(sub: Any) -> None:
-    p = sub.add_parser("run", help="run a co-simulation of an SSP (default: build/FuzzyDSCPlatform.ssp)")
+    p = sub.add_parser(
+        "run",
+        help="run a co-simulation of an SSP (default: build/FuzzyDSCPlatformNative.ssp when built, else "
+        "build/FuzzyDSCPlatform.ssp)",
+    )
     p.add_argument("ssp", nargs="?", help="SSP archive or unpacked SSP folder")
+    _add_flavour(p, "the built FuzzyDSCPlatform SSP (native: FuzzyDSCPlatformNative.ssp)")
     p.add_argument("--parameter-set", help="name of a parameter set (.ssv) of the SSP")
     p.add_argument(
         "--allow-external-files",
@@ -380,9 +457,10 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "sweep",
         help="run a parameter sweep (grid or run list) serially or on Dask distributed",
-        description="Run many parameter sets of the SSP (default build/FuzzyDSCPlatform.ssp, else the paper "
-        "loop of build/fmus) and collect one row per run (parameters, max/RMS errors, peak "
-        "forces, wall time) in a CSV. Re-running into the same file skips the runs it already "
+        description="Run many parameter sets of the SSP (default build/FuzzyDSCPlatformNative.ssp when the "
+        "native FMUs are built, else build/FuzzyDSCPlatform.ssp, else the paper loop of build/fmus-native or "
+        "build/fmus; --flavour python picks the Python FMUs) and collect one row per run (parameters, "
+        "max/RMS errors, peak forces, wall time) in a CSV. Re-running into the same file skips the runs it already "
         "holds. The exit status is 1 when any run failed (its row, with the error, is on file).",
     )
     p.add_argument(
@@ -409,7 +487,11 @@ def add_sweep_parser(sub: Any) -> argparse.ArgumentParser:
         help="the robustness sweep of issue 13: Fuzzy-DSC and observer DSC x drivers 0-1500 N x CoM offsets "
         "+-5 cm x plant masses/inertias x0.8-1.2 x F_dist -200..200 N (360 runs), true-pose errors, plotted",
     )
-    p.add_argument("--ssp", help="SSP archive or folder (default: build/FuzzyDSCPlatform.ssp if it exists)")
+    p.add_argument(
+        "--ssp",
+        help="SSP archive or folder (default: the built SSP of --flavour: native when built, else python)",
+    )
+    _add_flavour(p, "the built FuzzyDSCPlatform SSP or FMUs")
     p.add_argument("--parameter-set", help="parameter set (.ssv) of the SSP, applied before the sweep")
     p.add_argument("--fmu-dir", help="sweep the paper loop of the FMUs in this folder instead of an SSP")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask cluster")
@@ -445,8 +527,9 @@ def cmd_drive(args: argparse.Namespace) -> int:
     from fdsc_apps.drive import summary as drive_summary
 
     manoeuvre = resolve_manoeuvre(args.manoeuvre)
-    system = load_driving(args.ssp, args.fmu_dir)
+    system = load_driving(args.ssp, args.fmu_dir, args.flavour)
     output_dir = Path(args.output_dir)
+    _say_flavour(system, args.quiet, _system_name(system))
     args.output = str(output_dir / "drive.csv")  # main() names it when the run fails
     run = run_drive(
         manoeuvre,
@@ -469,7 +552,8 @@ def _add_drive(sub: Any) -> None:
     p = sub.add_parser(
         "drive",
         help="drive a manoeuvre on the simulator: vehicle -> cueing -> controller -> plant; metrics, plots",
-        description="Run build/DrivingSimulator.ssp (or the FMUs of build/fmus) for one manoeuvre and one "
+        description="Run build/DrivingSimulatorNative.ssp (when built; else build/DrivingSimulator.ssp, or the "
+        "FMUs of build/fmus-native or build/fmus; --flavour python: the Python FMUs) for one manoeuvre and one "
         "cueing algorithm and write DIR/drive.csv, DIR/metrics.json (per channel RMSE, correlation, delay "
         "and false-cue fraction of the perceived motion), DIR/figures.json (end stops, stroke reserve, "
         "tilt rate, return to neutral) and the figures DIR/cues.png, DIR/pose.png, DIR/legs.png.",
@@ -486,8 +570,11 @@ def _add_drive(sub: Any) -> None:
         "--output-dir", default="results/drive", help="folder for the results (default results/drive)"
     )
     p.add_argument(
-        "--ssp", help="the SSP to run (default build/DrivingSimulator.ssp, else the FMUs of build/fmus)"
+        "--ssp",
+        help="the SSP to run (default build/DrivingSimulatorNative.ssp when built, else "
+        "build/DrivingSimulator.ssp, else the FMUs of build/fmus-native or build/fmus)",
     )
+    _add_flavour(p, "the built driving simulator")
     p.add_argument(
         "--fmu-dir", help="run the FMUs of this folder, connected as in the SSP, instead of an SSP"
     )

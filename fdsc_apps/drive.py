@@ -31,6 +31,7 @@ from cosim.system import System
 from cueing_fmu.assessment import assess
 from cueing_fmu.metrics import perceived_signals
 from cueing_fmu.perception import CHANNELS, THRESHOLDS
+from fmu_export.flavours import built_system, flavour_of
 from fmu_export.paths import DRIVING_SSP_NAME, FMU_DIR, driving_source_dir
 from vehicle_fmu.manoeuvres import manoeuvre_end_time
 from vehicle_fmu.parameters import ManoeuvreSettings
@@ -144,16 +145,27 @@ class DriveRun:
     files: dict[str, Path] = field(default_factory=dict)
 
 
-def load_driving(ssp: Path | str | None = None, fmu_dir: Path | str | None = None) -> System:
-    """The system to drive: the SSP given, else ``fmu_dir``'s FMUs, else build/DrivingSimulator.ssp, else
-    build/fmus/ (connected as in ssp/driving either way)."""
-    if ssp is not None:
-        return load_ssp(ssp)
-    if fmu_dir is not None:
-        return driving_system(fmu_dir)
-    if DRIVING_SSP.is_file():
-        return load_ssp(DRIVING_SSP)
-    return driving_system(FMU_DIR)
+def load_driving(
+    ssp: Path | str | None = None, fmu_dir: Path | str | None = None, flavour: str | None = None
+) -> System:
+    """The system to drive: the SSP given, else ``fmu_dir``'s FMUs, else the built driving simulator of
+    ``flavour`` (None: the native one when built, else the Python one; :func:`fmu_export.flavours.built_system`:
+    build/DrivingSimulatorNative.ssp or build/fmus-native/, build/DrivingSimulator.ssp or build/fmus/),
+    connected as in ssp/driving either way. Its ``metadata['flavour']`` names the flavour of its FMUs, and
+    ``metadata['flavour_note']`` why the default flavour was not taken, when it was not."""
+    note = None
+    if ssp is not None or fmu_dir is not None:
+        if flavour is not None:
+            raise CommandError("--flavour picks the built SSP: give it without --ssp and --fmu-dir")
+        system = load_ssp(ssp) if ssp is not None else driving_system(Path(str(fmu_dir)))
+    else:
+        built = built_system("driving", flavour, [stem for _, stem in driving_loop()[0]])
+        note = built.note
+        system = load_ssp(built.ssp) if built.ssp is not None else driving_system(built.fmu_dir)
+    system.metadata["flavour"] = flavour_of(system)
+    if note:
+        system.metadata["flavour_note"] = note
+    return system
 
 
 def parameter_value(system: System, name: str) -> Any:

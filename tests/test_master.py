@@ -138,6 +138,8 @@ def test_cli_run_reports_failure_as_one_line(fmu_dir, tmp_path) -> None:
         "-m",
         "fdsc.cli",
         "run",
+        "--flavour",
+        "python",
         "--stop-time",
         "0.01",
         "--set",

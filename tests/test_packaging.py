@@ -112,10 +112,16 @@ def _check_commands(bin_dir: Path, work: Path, env: dict[str, str]) -> None:
     assert re.fullmatch(r"fdsc_loop-[0-9a-f]{16}\.so", Path(built[-1]).name)  # the compiled stepping loop
     assert all((work / p).resolve().is_relative_to(work.resolve()) for p in built)
     assert (work / "build" / "FuzzyDSCPlatform.ssp").is_file()
-    _run([fdsc, "run", "--stop-time", "0.05", "-q", "-o", "run.csv"], work, env)
+    _run([fdsc, "run", "--stop-time", "0.05", "-q", "-o", "run.csv"], work, env)  # native: built
     sidecar = json.loads((work / "run.csv.json").read_text())["metadata"]
-    assert Path(sidecar["ssp"]).resolve() == (work / "build" / "FuzzyDSCPlatform.ssp").resolve()
+    assert Path(sidecar["ssp"]).resolve() == (work / "build" / "FuzzyDSCPlatformNative.ssp").resolve()
+    assert sidecar["flavour"] == "native"
     assert len((work / "run.csv").read_text().splitlines()) == 52
+    _run([fdsc, "run", "--flavour", "python", "--stop-time", "0.05", "-q", "-o", "py.csv"], work, env)
+    sidecar = json.loads((work / "py.csv.json").read_text())["metadata"]
+    assert Path(sidecar["ssp"]).resolve() == (work / "build" / "FuzzyDSCPlatform.ssp").resolve()
+    assert sidecar["flavour"] == "python"
+    assert (work / "py.csv").read_text() == (work / "run.csv").read_text()  # the flavours, bit for bit
     _run(
         [fdsc, "run", "build/FuzzyDSCPlatformNative.ssp", "--stop-time", "0.05", "-q", "-o", "n.csv"],
         work,
@@ -139,6 +145,9 @@ def _check_commands(bin_dir: Path, work: Path, env: dict[str, str]) -> None:
         [fdsc, "drive", "--stop-time", "0.1", "--no-plots", "-q", "--output-dir", "drive"], work, env
     )
     assert "iso3888, classical cueing" in drive and (work / "drive" / "metrics.json").is_file()
+    sidecar = json.loads((work / "drive" / "drive.csv.json").read_text())["metadata"]
+    assert sidecar["flavour"] == "native"  # build/DrivingSimulatorNative.ssp
+    assert Path(sidecar["ssp"]).resolve() == (work / "build" / "DrivingSimulatorNative.ssp").resolve()
 
 
 def _fresh_venv(path: Path) -> tuple[Path, dict[str, str]]:
