@@ -738,3 +738,59 @@ def test_remote_cluster_without_shared_files_survives_a_dead_worker(
     assert cached_fmus and all(
         p.read_bytes() == (fmus / "Platform4DOF.fmu").read_bytes() for p in cached_fmus
     )
+
+
+def test_the_file_bundle_is_content_addressed_and_checked_before_use(
+    tmp_path, native_dir, monkeypatch
+) -> None:
+    """What a sweep sends its workers: the files by SHA-256; a worker's cached copy is written once, private,
+    and rewritten when it no longer matches; a damaged bundle or an unsafe name is refused."""
+    import dataclasses
+    import os
+
+    from cosim.sweep import transfer
+
+    fmus = tmp_path / "client" / "fmus"
+    fmus.mkdir(parents=True)
+    from fdsc_apps.scenario import PAPER_FOLDER
+
+    for stem in PAPER_FOLDER.stems:
+        (fmus / f"{stem}.fmu").write_bytes((native_dir / f"{stem}.fmu").read_bytes())
+    source = sw.resolve_source(fmu_dir=fmus, folder_system=PAPER_FOLDER)
+    bundle = transfer.make_bundle(source)
+    assert bundle == transfer.make_bundle(source)  # the same files, the same address
+    assert {name for name, _, _ in bundle.files} == {f"{stem}.fmu" for stem in PAPER_FOLDER.stems}
+    assert all(sha == hashlib.sha256(content).hexdigest() for _, sha, content in bundle.files)
+    cache = tmp_path / "worker-cache"
+    monkeypatch.setenv(transfer.CACHE_ENV, str(cache))
+    folder = transfer.materialize(bundle)
+    assert folder == cache / bundle.digest and oct(cache.stat().st_mode & 0o777) == "0o700"
+    local = transfer.localize(source, bundle)
+    assert local.path == str(folder) and local.kind == source.kind
+    assert (folder / "Platform4DOF.fmu").read_bytes() == (fmus / "Platform4DOF.fmu").read_bytes()
+    (folder / "Platform4DOF.fmu").write_bytes(b"tampered")  # a damaged copy is rewritten before use
+    assert transfer.materialize(bundle) == folder
+    assert (folder / "Platform4DOF.fmu").read_bytes() == (fmus / "Platform4DOF.fmu").read_bytes()
+    rows = [
+        sw.execute_run(
+            source, {"stop_time": STOP, "step": 1e-3, "window_start": 2.0}, {}, paper.SWEEP_METRICS
+        ),
+        sw.execute_run(
+            local, {"stop_time": STOP, "step": 1e-3, "window_start": 2.0}, {}, paper.SWEEP_METRICS, bundle
+        ),
+    ]
+    sw.release_simulations()
+    assert rows[0]["status"] == rows[1]["status"] == "ok"
+    assert [rows[0][m] for m in paper.METRIC_COLUMNS] == [rows[1][m] for m in paper.METRIC_COLUMNS]
+    other = transfer.make_bundle(sw.resolve_source(fmu_dir=native_dir, folder_system=PAPER_FOLDER))
+    assert other.digest == bundle.digest  # content, not the client's path, is the address
+    name, sha, content = bundle.files[0]
+    damaged = dataclasses.replace(bundle, files=((name, sha, content + b"x"), *bundle.files[1:]))
+    transfer._VERIFIED.clear()
+    with pytest.raises(SweepError, match="arrived damaged"):
+        transfer.materialize(damaged)
+    unsafe = dataclasses.replace(bundle, files=(("../escape.fmu", sha, content),))
+    with pytest.raises(SweepError, match="unsafe path"):
+        transfer.materialize(unsafe)
+    assert not (cache.parent / "escape.fmu").exists()
+    assert os.listdir(cache) == [bundle.digest]  # no staging folder left behind
