@@ -12,11 +12,14 @@ from setuptools import find_namespace_packages, find_packages, setup
 PACKAGES = ["*_fmu", "fmu_support", "cosim", "cosim.*", "fmu_export", "fdsc_apps", "fdsc"]
 DATA_PACKAGES = ["*_fmu.native", "fmu_support.native"]
 """Folders of C sources (no ``__init__.py``): package data of the FMU they belong to."""
+NOT_PACKAGES = ["build", "build.*", "dist", "dist.*"]
+"""setuptools' own output folders: ``*`` matches dots, so ``*_fmu.native`` would also find the copies in
+``build/lib/`` that an in-tree ``pip install .`` leaves behind, and a later wheel would ship them."""
 
 setup(
     packages=[
-        *find_packages(include=PACKAGES),
-        *find_namespace_packages(include=DATA_PACKAGES),
+        *find_packages(include=PACKAGES, exclude=NOT_PACKAGES),
+        *find_namespace_packages(include=DATA_PACKAGES, exclude=NOT_PACKAGES),
         "fmu_export.ssp_sources",
         "fmu_export.ssp_sources.driving",
     ],
