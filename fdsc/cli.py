@@ -62,10 +62,28 @@ def _parse_axis(text: str) -> tuple[str, list[str]]:
 # ---------------------------------------------------------------------------------------------- commands
 def cmd_build(args: argparse.Namespace) -> int:
     from fmu_export.build import build_all
+    from fmu_export.native_build import HOST_PLATFORM, available_platforms
 
-    for path in build_all(args.dest, container=args.container, tables=args.table or ()):
+    found, left_out = available_platforms(args.platforms)
+    for name, reason in left_out.items():
+        print(f"note: the native FMUs carry no {name} binaries: {reason}", file=sys.stderr)
+    chosen = tuple(dict.fromkeys((HOST_PLATFORM, *found)))
+    for path in build_all(args.dest, container=args.container, tables=args.table or (), platforms=chosen):
         print(path)
     return 0
+
+
+def _platform_list(text: str) -> list[str]:
+    """``--platforms``: comma-separated platform names (FMI 3.0 tuples or FMI 2.0 folders), or ``all``."""
+    from fmu_export.native_build import PLATFORM_NAMES, platform
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if names == ["all"]:
+        return list(PLATFORM_NAMES)
+    try:
+        return [platform(n).name for n in names]
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def load_system(ssp: str | None, parameter_set: str | None, allow_external_files: bool = False) -> System:
@@ -300,6 +318,15 @@ def _add_build(sub: Any) -> None:
         metavar="FILE.csv",
         help="put this reference table into the MotionReference FMU's resources/ of every flavour, where "
         "reference.table_file=FILE.csv (a bare name) finds it in any host (repeatable)",
+    )
+    p.add_argument(
+        "--platforms",
+        type=_platform_list,
+        default=None,
+        metavar="LIST",
+        help="the platforms the native FMUs carry binaries for, comma-separated: x86_64-linux, "
+        "aarch64-linux, x86_64-windows, or all (default: every one whose cross compiler is found; "
+        "x86_64-linux is always built)",
     )
     p.set_defaults(func=cmd_build)
 

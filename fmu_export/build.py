@@ -40,7 +40,7 @@ from fmu_support.recipe import ROOT, FmuRecipe
 
 from .binary_patch import repair_fmu
 from .container import build_container
-from .native_build import build_jobs, submit_native_fmus
+from .native_build import HOST_PLATFORM, available_platforms, build_jobs, submit_native_fmus
 from .paths import (
     DRIVING_NATIVE_SSP_NAME,
     DRIVING_SSP_NAME,
@@ -277,19 +277,30 @@ def build_driving_ssp(target: Path | str, fmu_dir: Path | str) -> Path:
 
 
 def build_all(
-    dest: Path | str = BUILD_DIR, container: bool = False, tables: Iterable[Path | str] = ()
+    dest: Path | str = BUILD_DIR,
+    container: bool = False,
+    tables: Iterable[Path | str] = (),
+    platforms: Sequence[str] | None = None,
 ) -> list[Path]:
     """Build the FMUs into ``dest/fmus``, the SSP archives into ``dest``, the native flavour (``dest/fmus-native``,
     its SSPs), the native flavour as FMI 3.0 (``dest/fmus-fmi3``, its SSP) and, on request, the container FMU;
-    ``tables`` (CSV files) go into the MotionReference FMUs' resources/ beside the SSP sources' tables."""
+    ``tables`` (CSV files) go into the MotionReference FMUs' resources/ beside the SSP sources' tables.
+
+    The native FMUs carry a binary for each of ``platforms`` (default: every platform of
+    :data:`~fmu_export.native_build.PLATFORMS` whose compiler is found); a platform left out is logged as a
+    warning with the reason (x86_64-linux, which the Python hosts load, is always built)."""
     dest = Path(dest)
+    found, left_out = available_platforms(platforms)
+    for name, reason in left_out.items():
+        log.warning("left out the %s binaries of the native FMUs: %s", name, reason)
+    chosen = tuple(dict.fromkeys((HOST_PLATFORM, *found)))
     carried = reference_tables(tables)
     native_dir, fmi3_dir = dest / NATIVE_FMU_DIR.name, dest / NATIVE_FMI3_FMU_DIR.name
     # the C compilers run in threads while the Python FMUs are zipped here (pythonfmu is not thread-safe:
     # it edits sys.path)
     with ThreadPoolExecutor(max_workers=build_jobs()) as pool:
-        native = submit_native_fmus(pool, native_dir)
-        fmi3 = submit_native_fmus(pool, fmi3_dir, fmi_version="3.0")
+        native = submit_native_fmus(pool, native_dir, platforms=chosen)
+        fmi3 = submit_native_fmus(pool, fmi3_dir, fmi_version="3.0", platforms=chosen)
         loop = pool.submit(build_library, dest)  # the compiled stepping loop for native systems: native-loop/
         outputs = build_fmus(dest / "fmus")
         native_fmus, fmi3_fmus, library = (

@@ -25,8 +25,9 @@ import subprocess
 import tempfile
 import uuid
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from concurrent.futures import Executor, Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import fmpy
@@ -55,6 +56,82 @@ GUID_NAMESPACE = uuid.UUID("5b0f3c2e-4d1a-5e8b-9c57-fd5c0a7e1f11")
 """Namespace of the uuid5 GUIDs: a GUID is a function of the variable table and the C sources."""
 
 log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Platform:
+    """A platform the native FMUs carry a binary for: its folders, compiler and link flags."""
+
+    name: str
+    """The FMI 3.0 platform tuple (``x86_64-linux``): the FMI 3.0 binaries folder and the platform's name."""
+    fmi2_folder: str
+    """The FMI 2.0 binaries folder (FMI 2.0.4: the FMI 3.0 tuple where FMI 2.0 names none)."""
+    compiler: str
+    """The C compiler (the host platform: ``$CC`` when set)."""
+    package: str
+    """The Debian package of the compiler (what to install when it is missing)."""
+    suffix: str
+    """The shared-library suffix."""
+    ldflags: tuple[str, ...]
+    """The link flags (after the sources)."""
+
+    def folder(self, fmi_version: str = "2.0") -> str:
+        """The binaries folder of this platform in an FMU of ``fmi_version``."""
+        return self.fmi2_folder if fmi_version == "2.0" else self.name
+
+    def compiler_command(self) -> str:
+        """The compiler to run (``$CC`` for the host platform when set)."""
+        if self.name == HOST_PLATFORM:
+            return os.environ.get("CC", self.compiler)
+        return self.compiler
+
+
+HOST_PLATFORM = "x86_64-linux"
+"""The platform the build runs on (and whose binaries the Python hosts here load)."""
+WINDOWS_LDFLAGS = ("-shared", "-Wl,--no-insert-timestamp", "-Wl,--disable-auto-image-base", "-lm")
+"""mingw-w64's link flags: no time stamp and a fixed image base (a rebuild is byte for byte the same); its
+ld refuses ``-z defs`` (a PE DLL has no undefined symbols anyway)."""
+PLATFORMS = (
+    Platform(HOST_PLATFORM, "linux64", "gcc", "gcc", ".so", LDFLAGS),
+    Platform(
+        "aarch64-linux", "aarch64-linux", "aarch64-linux-gnu-gcc", "gcc-aarch64-linux-gnu", ".so", LDFLAGS
+    ),
+    Platform(
+        "x86_64-windows", "win64", "x86_64-w64-mingw32-gcc", "gcc-mingw-w64-x86-64", ".dll", WINDOWS_LDFLAGS
+    ),
+)
+"""Every platform ``fdsc build`` can compile for (FMI 2.0 folders ``linux64``, ``aarch64-linux``, ``win64``)."""
+PLATFORM_NAMES = tuple(p.name for p in PLATFORMS)
+
+
+def platform(name: str) -> Platform:
+    """The :class:`Platform` named ``name`` (an FMI 3.0 tuple or an FMI 2.0 folder)."""
+    for candidate in PLATFORMS:
+        if name in (candidate.name, candidate.fmi2_folder):
+            return candidate
+    raise ValueError(f"unknown platform {name!r}; known: {', '.join(PLATFORM_NAMES)}")
+
+
+def missing_reason(target: Platform) -> str | None:
+    """Why ``target`` cannot be built here (its compiler is not on PATH), or None when it can."""
+    compiler = target.compiler_command()
+    if shutil.which(compiler) is None:
+        return f"its C compiler {compiler} is not on PATH (Debian package {target.package})"
+    return None
+
+
+def available_platforms(names: Iterable[str] | None = None) -> tuple[tuple[str, ...], dict[str, str]]:
+    """Of ``names`` (default: every platform), those whose compiler is found, and why each other is left out."""
+    chosen = [platform(n).name for n in (PLATFORM_NAMES if names is None else names)]
+    found, left_out = [], {}
+    for name in dict.fromkeys(chosen):
+        reason = missing_reason(platform(name))
+        if reason is None:
+            found.append(name)
+        else:
+            left_out[name] = reason
+    return tuple(found), left_out
+
 
 _C_TYPES = {
     "Real": "FDSC_REAL",
@@ -242,12 +319,20 @@ def stage_sources(
 
 
 def compile_binary(
-    sources_dir: Path, c_files: Sequence[str], target: Path, extra_flags: Sequence[str] = ()
+    sources_dir: Path,
+    c_files: Sequence[str],
+    target: Path,
+    extra_flags: Sequence[str] = (),
+    platform_name: str = HOST_PLATFORM,
 ) -> Path:
-    """Compile ``c_files`` of ``sources_dir`` into the shared library ``target`` (gcc, or $CC)."""
-    compiler = os.environ.get("CC", "gcc")
+    """Compile ``c_files`` of ``sources_dir`` into the shared library ``target`` for ``platform_name``
+    (x86_64-linux: gcc, or $CC; the others: their cross compiler)."""
+    target_platform = platform(platform_name)
+    compiler = target_platform.compiler_command()
     if shutil.which(compiler) is None:
-        raise FileNotFoundError(f"C compiler {compiler!r} not found (set CC)")
+        if target_platform.name == HOST_PLATFORM:
+            raise FileNotFoundError(f"C compiler {compiler!r} not found (set CC)")
+        raise FileNotFoundError(f"{target_platform.name}: {missing_reason(target_platform)}")
     target.parent.mkdir(parents=True, exist_ok=True)
     command = [
         compiler,
@@ -257,7 +342,7 @@ def compile_binary(
         "-o",
         str(target),
         *(str(sources_dir / c) for c in c_files),
-        *LDFLAGS,
+        *target_platform.ldflags,
     ]
     done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0:
@@ -288,10 +373,12 @@ def build_native_fmu(
     extra_flags: Sequence[str] = (),
     binary: bool = True,
     fmi_version: str = "2.0",
+    platforms: Sequence[str] = (HOST_PLATFORM,),
 ) -> Path:
     """Generate, compile and zip one native FMU (FMI 2.0 or 3.0) into ``dest/<name>.fmu``; return its path.
 
-    ``extra_flags`` go to the compiler (e.g. sanitizers for tests); ``binary=False`` ships sources only.
+    ``extra_flags`` go to the compiler (e.g. sanitizers for tests); ``binary=False`` ships sources only;
+    ``platforms``: a binary for each (:data:`PLATFORMS`; their compilers must be on PATH).
     """
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
@@ -301,13 +388,17 @@ def build_native_fmu(
         table, guid, c_files = stage_sources(recipe, stage / "sources", fmi_version)
         description = model_description(table, guid, c_files, fmi_version)
         (stage / "modelDescription.xml").write_text(description)
-        if binary:
-            folder, suffix = platform_folder(fmi_version)
+        for name in platforms if binary else ():
+            target_platform = platform(name)
             compile_binary(
                 stage / "sources",
                 c_files,
-                stage / "binaries" / folder / f"{recipe.name}{suffix}",
+                stage
+                / "binaries"
+                / target_platform.folder(fmi_version)
+                / f"{recipe.name}{target_platform.suffix}",
                 extra_flags,
+                target_platform.name,
             )
         _zip_folder(stage, target)
     log.info("built %s", target)
@@ -329,19 +420,59 @@ def build_jobs() -> int:
 
 
 def submit_native_fmus(
-    pool: Executor, dest: Path, extra_flags: Sequence[str] = (), fmi_version: str = "2.0"
+    pool: Executor,
+    dest: Path,
+    extra_flags: Sequence[str] = (),
+    fmi_version: str = "2.0",
+    platforms: Sequence[str] = (HOST_PLATFORM,),
 ) -> list[Future[Path]]:
-    """Start building every native FMU (FMI 2.0 or 3.0) into ``dest`` on ``pool``: one future per recipe,
-    in recipe order. The variable tables are imported here, before any thread runs."""
+    """Start building every native FMU (FMI 2.0 or 3.0, a binary per platform of ``platforms``) into ``dest``
+    on ``pool``: one future per recipe, in recipe order. The variable tables are imported here, before any
+    thread runs."""
     for recipe in RECIPES:
         recipe.load_table()
-    return [pool.submit(build_native_fmu, r, dest, extra_flags, True, fmi_version) for r in RECIPES]
+    chosen = tuple(platforms)
+    return [pool.submit(build_native_fmu, r, dest, extra_flags, True, fmi_version, chosen) for r in RECIPES]
 
 
 def build_native_fmus(
-    dest: Path = NATIVE_FMU_DIR, extra_flags: Sequence[str] = (), fmi_version: str = "2.0"
+    dest: Path = NATIVE_FMU_DIR,
+    extra_flags: Sequence[str] = (),
+    fmi_version: str = "2.0",
+    platforms: Sequence[str] = (HOST_PLATFORM,),
 ) -> list[Path]:
-    """Build every native FMU of the project (FMI 2.0 or 3.0) into ``dest``, :func:`build_jobs` compilers
-    at a time; the paths in recipe order."""
+    """Build every native FMU of the project (FMI 2.0 or 3.0, a binary per platform of ``platforms``) into
+    ``dest``, :func:`build_jobs` compilers at a time; the paths in recipe order."""
     with ThreadPoolExecutor(max_workers=build_jobs()) as pool:
-        return [future.result() for future in submit_native_fmus(pool, dest, extra_flags, fmi_version)]
+        futures = submit_native_fmus(pool, dest, extra_flags, fmi_version, platforms)
+        return [future.result() for future in futures]
+
+
+def source_files(unzipped: Path, fmi_version: str) -> tuple[str, list[str]]:
+    """The model identifier and the .c files an extracted native FMU names for a rebuild: FMI 2.0's
+    ``SourceFiles`` in the modelDescription, FMI 3.0's ``sources/buildDescription.xml``."""
+    description = fmpy.read_model_description(str(unzipped))
+    if fmi_version == "2.0":
+        interface = description.coSimulation
+        assert interface is not None
+        return interface.modelIdentifier, [f for f in interface.sourceFiles if f.endswith(".c")]
+    configuration = description.buildConfigurations[0]
+    return configuration.modelIdentifier, [
+        f for files in configuration.sourceFileSets for f in files.sourceFiles if f.endswith(".c")
+    ]
+
+
+def rebuild_from_sources(fmu: Path, platform_name: str, target_dir: Path) -> Path:
+    """Compile the binary of ``platform_name`` from the FMU's ``sources/`` alone (the file list its own
+    XML gives, the project's flags of that platform) into ``target_dir``; return the library's path."""
+    with tempfile.TemporaryDirectory(prefix="fdsc_rebuild_") as folder:
+        unzipped = Path(folder)
+        with zipfile.ZipFile(fmu) as archive:
+            archive.extractall(unzipped, [n for n in archive.namelist() if not n.startswith("binaries/")])
+        fmi_version = fmpy.read_model_description(str(fmu)).fmiVersion
+        identifier, c_files = source_files(unzipped, fmi_version)
+        target_platform = platform(platform_name)
+        target = (
+            Path(target_dir) / target_platform.folder(fmi_version) / f"{identifier}{target_platform.suffix}"
+        )
+        return compile_binary(unzipped / "sources", c_files, target, (), target_platform.name)

@@ -182,18 +182,30 @@ def model_description(
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"
 
 
-def build_description(table: FmuTable, c_files: Sequence[str]) -> str:
-    """FMI 3.0's ``sources/buildDescription.xml``: the C99 files, the include folder and libm.
+BUILD_PLATFORMS = (("x86_64-linux", True), ("aarch64-linux", True), ("x86_64-windows", False))
+"""The build description's platforms (FMI 3.0 tuples) and whether each links the maths library ``m``."""
 
-    ``Library name="m"`` is in the schema, but fmpy 0.3.32's CMake build (``fmpy compile``) reads only the
-    source files and preprocessor definitions: a binary it builds does not link libm itself.
+
+def build_description(table: FmuTable, c_files: Sequence[str]) -> str:
+    """FMI 3.0's ``sources/buildDescription.xml``: one configuration per platform the FMU ships a binary
+    for, each with the C99 files and the include folder; the Linux ones link libm, the Windows one links no
+    maths library (the C runtime has the functions, and a Windows tool chain has no ``m``).
+
+    The first configuration (x86_64-linux) is the one fmpy 0.3.32 reads; its CMake build (``fmpy compile``)
+    reads only the source files and preprocessor definitions: a binary it builds does not link libm itself.
     """
     root = Element("fmiBuildDescription", fmiVersion="3.0")
-    configuration = SubElement(root, "BuildConfiguration", modelIdentifier=table.model_name)
-    files = SubElement(configuration, "SourceFileSet", language="C99")
-    for name in c_files:
-        SubElement(files, "SourceFile", name=name)
-    SubElement(files, "IncludeDirectory", name=".")
-    SubElement(configuration, "Library", name="m", external="true", description="the C maths library (libm)")
+    for platform, maths in BUILD_PLATFORMS:
+        configuration = SubElement(
+            root, "BuildConfiguration", modelIdentifier=table.model_name, platform=platform
+        )
+        files = SubElement(configuration, "SourceFileSet", language="C99")
+        for name in c_files:
+            SubElement(files, "SourceFile", name=name)
+        SubElement(files, "IncludeDirectory", name=".")
+        if maths:
+            SubElement(
+                configuration, "Library", name="m", external="true", description="the C maths library (libm)"
+            )
     indent(root, space="\t")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="unicode") + "\n"

@@ -155,8 +155,38 @@ def native_fmus(extra_flags: tuple[str, ...] = (), fmi_version: str = "2.0") -> 
     )
 
 
-def build_tree() -> Path:
-    """What ``fdsc build`` writes: every flavour's FMUs (tables embedded), the SSPs, the compiled loop."""
-    from fmu_export.build import build_all
+def cross_compiler_versions() -> tuple[str, ...]:
+    """The versions of the cross compilers found (part of the key of the platform sets)."""
+    from fmu_export.native_build import PLATFORMS, missing_reason
 
-    return cached_set("tree", build_all)
+    versions = []
+    for target in PLATFORMS[1:]:
+        if missing_reason(target) is None:
+            done = subprocess.run([target.compiler, "-dumpfullversion"], capture_output=True, text=True)
+            versions.append(f"{target.name} {done.stdout.strip()}")
+    return tuple(versions)
+
+
+def platform_fmus(fmi_version: str = "2.0") -> Path:
+    """The native FMUs of an FMI version with a binary for every platform whose compiler is found, compiled
+    with ``-Werror`` (no warning on any platform; the flag changes no code: x86_64-linux equals
+    :func:`native_fmus` byte for byte)."""
+    from fmu_export.native_build import HOST_PLATFORM, available_platforms, build_native_fmus
+
+    found, _ = available_platforms()
+    chosen = tuple(dict.fromkeys((HOST_PLATFORM, *found)))
+    kind = "platforms" if fmi_version == "2.0" else "platforms-fmi3"
+    return cached_set(
+        kind,
+        lambda dest: build_native_fmus(dest, ("-Werror",), fmi_version=fmi_version, platforms=chosen),
+        (*chosen, *cross_compiler_versions()),
+    )
+
+
+def build_tree() -> Path:
+    """What ``fdsc build`` writes: every flavour's FMUs (tables embedded), the SSPs, the compiled loop; the
+    native FMUs with their x86_64-linux binaries only (the other platforms: :func:`platform_fmus`)."""
+    from fmu_export.build import build_all
+    from fmu_export.native_build import HOST_PLATFORM
+
+    return cached_set("tree", lambda dest: build_all(dest, platforms=(HOST_PLATFORM,)))

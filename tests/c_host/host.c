@@ -24,7 +24,7 @@
  * pythonfmu FMUs do not link libpython: run with LD_PRELOAD=<libpython3.x.so> and the Python environment
  * whose python3 comes first on PATH (see tests/test_c_host.py).
  */
-#include <dlfcn.h>
+#include "fdsc_dl.h" /* dlopen, dlsym (LoadLibraryA, GetProcAddress on Windows) */
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>

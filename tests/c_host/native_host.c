@@ -19,7 +19,7 @@
  * Exit status: 0 success, 1 usage or plan error, 2 a library or function could not be loaded, 3 an FMI call
  * returned fmi2Error or worse (or fmi2Discard from fmi2DoStep).
  */
-#include <dlfcn.h>
+#include "fdsc_dl.h" /* dlopen, dlsym (LoadLibraryA, GetProcAddress on Windows) */
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>

@@ -21,7 +21,7 @@
  * Exit status: 0 success, 1 usage or plan error, 2 a library or function could not be loaded, 3 an FMI call
  * returned fmi3Error or worse (or fmi3Discard from fmi3DoStep).
  */
-#include <dlfcn.h>
+#include "fdsc_dl.h" /* dlopen, dlsym (LoadLibraryA, GetProcAddress on Windows) */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
