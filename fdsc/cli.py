@@ -73,6 +73,16 @@ def cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_crosscheck(args: argparse.Namespace) -> int:
+    from fdsc_apps.crosscheck import write_report
+
+    outcome = write_report(args.dest, tuple(args.platforms) if args.platforms else None)
+    counts = {s: sum(1 for v in outcome.values() if v == s) for s in ("passed", "failed", "rejected")}
+    print(f"{args.dest}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+    print((Path(args.dest) / "README.md").read_text())
+    return 0
+
+
 def _platform_list(text: str) -> list[str]:
     """``--platforms``: comma-separated platform names (FMI 3.0 tuples or FMI 2.0 folders), or ``all``."""
     from fmu_export.native_build import PLATFORM_NAMES, platform
@@ -329,6 +339,14 @@ def _add_build(sub: Any) -> None:
         "x86_64-linux is always built)",
     )
     p.set_defaults(func=cmd_build)
+    p = sub.add_parser(
+        "crosscheck",
+        help="write the fmi-cross-check tree of the native FMUs (every platform) and import each FMU with "
+        "the importers available here (fmpy, the master, the C hosts under qemu and wine, libcosim, Ecos)",
+    )
+    p.add_argument("--dest", type=Path, required=True, help="the vendor folder to write (fmus/, results/)")
+    p.add_argument("--platforms", type=_platform_list, default=None, metavar="LIST", help="as for build")
+    p.set_defaults(func=cmd_crosscheck)
 
 
 def _add_run(sub: Any) -> None:

@@ -451,11 +451,7 @@ def build_native_fmus(
 def source_files(unzipped: Path, fmi_version: str) -> tuple[str, list[str]]:
     """The model identifier and the .c files an extracted native FMU names for a rebuild: FMI 2.0's
     ``SourceFiles`` in the modelDescription, FMI 3.0's ``sources/buildDescription.xml``."""
-    description = fmpy.read_model_description(str(unzipped))
-    if fmi_version == "2.0":
-        interface = description.coSimulation
-        assert interface is not None
-        return interface.modelIdentifier, [f for f in interface.sourceFiles if f.endswith(".c")]
+    description = fmpy.read_model_description(str(unzipped))  # fmpy reads both into buildConfigurations
     configuration = description.buildConfigurations[0]
     return configuration.modelIdentifier, [
         f for files in configuration.sourceFileSets for f in files.sourceFiles if f.endswith(".c")

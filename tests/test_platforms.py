@@ -393,3 +393,33 @@ def test_host_c_runs_the_plant_alone_on_each_platform(request, extracted, tmp_pa
         runs[name] = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
     assert runs[HOST_PLATFORM].shape[0] == 2001
     _compare(runs[target_platform], runs[HOST_PLATFORM], target_platform, "host.c, the plant alone")
+
+
+# ---------------------------------------------------------------------------------------------- cross-check
+def test_fdsc_crosscheck_writes_a_tree_fmpys_validator_accepts(sets, tmp_path) -> None:
+    """The fmi-cross-check tree of every native FMU and platform, each imported by the importers here;
+    fmpy's vendor-repository validator finds no problem, and fmpy and the C hosts pass every FMI 2.0 FMU
+    on every platform built."""
+    from fmpy.cross_check.validate_vendor_repo import validate_repo
+
+    from fdsc_apps.crosscheck import write_report
+
+    found, _ = available_platforms()
+    outcome = write_report(tmp_path, fmu_dirs=sets)
+    fmus, results, problems = validate_repo(str(tmp_path))
+    assert problems == [] and fmus >= 2 * len(FMU_NAMES) and results >= len(FMU_NAMES)
+    for model in FMU_NAMES:
+        assert outcome[("2.0", HOST_PLATFORM, "FMPy", model)] == "passed"
+        assert outcome[("3.0", HOST_PLATFORM, "FMPy", model)] == "passed"
+        for name in (HOST_PLATFORM, *found):
+            assert outcome[("2.0", name, "fdsc-c-host", model)] == "passed", (name, model)
+        folder = tmp_path / "fmus" / "2.0" / "cs" / "linux64" / "fdsc"
+        (model_dir,) = [p / model for p in folder.iterdir()]
+        assert {f"{model}.fmu", f"{model}_ref.csv", f"{model}_ref.opt", "README.md"} <= {
+            p.name for p in model_dir.iterdir()
+        }
+        header = (model_dir / f"{model}_ref.csv").read_text().splitlines()[0].split(",")
+        assert 2 <= len(header) <= 11  # time and at most ten variables
+    assert (tmp_path / "fmus" / "2.0" / "cs" / "linux64" / "fdsc").is_dir()
+    assert "fdsc cross-check results" in (tmp_path / "README.md").read_text()
+    assert not [k for k, v in outcome.items() if v == "failed"]
