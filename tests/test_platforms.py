@@ -21,6 +21,7 @@ import pytest
 from fdsc_apps.scenario import CONNECTIONS
 from fmu_export.native_build import (
     HOST_PLATFORM,
+    PLATFORM_NAMES,
     PLATFORMS,
     available_platforms,
     build_native_fmu,
@@ -98,6 +99,30 @@ def test_a_platform_without_its_compiler_is_left_out_with_the_reason(monkeypatch
         in left_out["aarch64-linux"]
     )
     assert "gcc-mingw-w64-x86-64" in left_out["x86_64-windows"]
+
+
+def test_fdsc_build_platforms_option_and_its_note(monkeypatch, tmp_path, capsys) -> None:
+    """``--platforms`` takes tuples, FMI 2.0 folder names or ``all``; without the cross compilers
+    ``fdsc build`` says which platforms it leaves out and why, and builds the rest."""
+    from fdsc import cli
+
+    parser = cli.build_parser()
+    assert parser.parse_args(["build", "--platforms", "all"]).platforms == list(PLATFORM_NAMES)
+    assert parser.parse_args(["build", "--platforms", "win64,aarch64-linux"]).platforms == [
+        "x86_64-windows",
+        "aarch64-linux",
+    ]
+    with pytest.raises(SystemExit):
+        parser.parse_args(["build", "--platforms", "x86_64-darwin"])
+    assert parser.parse_args(["build"]).platforms is None
+    chosen = []
+    monkeypatch.setattr("fmu_export.build.build_all", lambda *a, **k: chosen.append(k["platforms"]) or [])
+    monkeypatch.setattr("fmu_export.native_build.shutil.which", lambda name: None if "-" in name else name)
+    assert cli.main(["build", "--dest", str(tmp_path)]) == 0
+    assert chosen == [(HOST_PLATFORM,)]
+    err = capsys.readouterr().err
+    assert "no aarch64-linux binaries: its C compiler aarch64-linux-gnu-gcc is not on PATH" in err
+    assert "no x86_64-windows binaries: its C compiler x86_64-w64-mingw32-gcc is not on PATH" in err
 
 
 @pytest.mark.parametrize("version", ["2.0", "3.0"])
