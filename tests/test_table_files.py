@@ -58,7 +58,9 @@ def extra_table(tmp_path_factory) -> Path:
 def built(tmp_path_factory, extra_table) -> Path:
     """``fdsc build --table my_profile.csv`` into a fresh folder: both flavours and both SSPs."""
     dest = tmp_path_factory.mktemp("build")
-    assert fdsc(["build", "--dest", str(dest), "--table", str(extra_table)]) == 0
+    # x86_64-linux only: the tables are the same in every platform's FMU (tests/test_platforms.py builds those)
+    platforms = ["--platforms", "x86_64-linux"]
+    assert fdsc(["build", "--dest", str(dest), "--table", str(extra_table), *platforms]) == 0
     return dest
 
 
