@@ -202,7 +202,7 @@ def _host_path(path: Path, platform_name: str) -> str:
 class CHosts:
     """tests/c_host's hosts built for every platform, and how to run them (qemu, a private wine prefix)."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, wine_env: dict[str, str] | None = None) -> None:
         self.folder = folder
         self.binaries: dict[tuple[str, str], Path] = {}
         self.env: dict[str, str] = {"PATH": os.environ.get("PATH", "/usr/bin:/bin")}
@@ -221,7 +221,9 @@ class CHosts:
                     command += ["-o", str(binary), "-ldl"]
                 if subprocess.run(command, capture_output=True).returncode == 0:
                     self.binaries[(target.name, source)] = binary
-        if shutil.which("wine"):
+        if wine_env is not None:  # a wine prefix made already (the tests': one per session)
+            self.env = dict(wine_env)
+        elif shutil.which("wine"):
             self.env.update({"HOME": str(folder), "WINEPREFIX": str(folder / "wine"), "WINEDEBUG": "-all"})
 
     def command(self, platform_name: str, binary: Path, arguments: list[str]) -> list[str]:
@@ -285,7 +287,10 @@ class CHosts:
                         "\n".join(" ".join(repr(float(x)) for x in row) for row in per_step)
                     )
                     arguments.append(_host_path(input_file, platform_name))
-            if platform_name == "x86_64-windows" and not (self.folder / "wine").is_dir():
+            if (
+                platform_name == "x86_64-windows"
+                and not Path(self.env.get("WINEPREFIX", self.folder / "wine")).is_dir()
+            ):
                 subprocess.run(["wine", "wineboot", "-i"], capture_output=True, timeout=180, env=self.env)
             done = subprocess.run(
                 self.command(platform_name, binary, arguments),
@@ -331,11 +336,12 @@ def write_report(
     dest: Path | str,
     platforms: tuple[str, ...] | None = None,
     fmu_dirs: dict[str, Path] | None = None,
+    wine_env: dict[str, str] | None = None,
 ) -> dict[tuple[str, ...], str]:
     """Build the native FMUs for ``platforms`` (default: every platform whose compiler is found; or take
     them from ``fmu_dirs``, {fmi version: folder}), write the cross-check tree into ``dest`` and import
     every FMU with every importer; return {(fmi version, platform, importer, model): 'passed' | 'failed' |
-    'rejected'}."""
+    'rejected'}. ``wine_env``: the environment of a wine prefix made already (default: a new one)."""
     dest = Path(dest)
     chosen = platforms or tuple(p.name for p in PLATFORMS if missing_reason(p) is None)
     chosen = tuple(dict.fromkeys((HOST_PLATFORM, *chosen)))
@@ -348,7 +354,7 @@ def write_report(
             if not fmu_dirs:
                 build_native_fmus(folder, fmi_version=fmi_version, platforms=chosen)
         signals = _input_signals(built["2.0"])
-        hosts = CHosts(work / "hosts")
+        hosts = CHosts(work / "hosts", wine_env)
         importers = _importers(hosts)
         for fmi_version, folder in built.items():
             for model in FMU_NAMES:

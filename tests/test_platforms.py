@@ -421,7 +421,8 @@ def test_host_c_runs_the_plant_alone_on_each_platform(request, extracted, tmp_pa
 
 
 # ---------------------------------------------------------------------------------------------- cross-check
-def test_fdsc_crosscheck_writes_a_tree_fmpys_validator_accepts(sets, tmp_path) -> None:
+@pytest.mark.slow
+def test_fdsc_crosscheck_writes_a_tree_fmpys_validator_accepts(request, sets, tmp_path) -> None:
     """The fmi-cross-check tree of every native FMU and platform, each imported by the importers here;
     fmpy's vendor-repository validator finds no problem, and fmpy and the C hosts pass every FMI 2.0 FMU
     on every platform built."""
@@ -430,7 +431,8 @@ def test_fdsc_crosscheck_writes_a_tree_fmpys_validator_accepts(sets, tmp_path) -
     from fdsc_apps.crosscheck import write_report
 
     found, _ = available_platforms()
-    outcome = write_report(tmp_path, fmu_dirs=sets)
+    wine = request.getfixturevalue("wine_env") if "x86_64-windows" in found else None
+    outcome = write_report(tmp_path, fmu_dirs=sets, wine_env=wine)
     fmus, results, problems = validate_repo(str(tmp_path))
     assert problems == [] and fmus >= 2 * len(FMU_NAMES) and results >= len(FMU_NAMES)
     for model in FMU_NAMES:
