@@ -62,10 +62,38 @@ def _parse_axis(text: str) -> tuple[str, list[str]]:
 # ---------------------------------------------------------------------------------------------- commands
 def cmd_build(args: argparse.Namespace) -> int:
     from fmu_export.build import build_all
+    from fmu_export.native_build import HOST_PLATFORM, available_platforms
 
-    for path in build_all(args.dest, container=args.container, tables=args.table or ()):
+    found, left_out = available_platforms(args.platforms)
+    for name, reason in left_out.items():
+        print(f"note: the native FMUs carry no {name} binaries: {reason}", file=sys.stderr)
+    chosen = tuple(dict.fromkeys((HOST_PLATFORM, *found)))
+    for path in build_all(args.dest, container=args.container, tables=args.table or (), platforms=chosen):
         print(path)
     return 0
+
+
+def cmd_crosscheck(args: argparse.Namespace) -> int:
+    from fdsc_apps.crosscheck import write_report
+
+    outcome = write_report(args.dest, tuple(args.platforms) if args.platforms else None)
+    counts = {s: sum(1 for v in outcome.values() if v == s) for s in ("passed", "failed", "rejected")}
+    print(f"{args.dest}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+    print((Path(args.dest) / "README.md").read_text())
+    return 0
+
+
+def _platform_list(text: str) -> list[str]:
+    """``--platforms``: comma-separated platform names (FMI 3.0 tuples or FMI 2.0 folders), or ``all``."""
+    from fmu_export.native_build import PLATFORM_NAMES, platform
+
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if names == ["all"]:
+        return list(PLATFORM_NAMES)
+    try:
+        return [platform(n).name for n in names]
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def load_system(
@@ -373,7 +401,24 @@ def _add_build(sub: Any) -> None:
         help="put this reference table into the MotionReference FMU's resources/ of every flavour, where "
         "reference.table_file=FILE.csv (a bare name) finds it in any host (repeatable)",
     )
+    p.add_argument(
+        "--platforms",
+        type=_platform_list,
+        default=None,
+        metavar="LIST",
+        help="the platforms the native FMUs carry binaries for, comma-separated: x86_64-linux, "
+        "aarch64-linux, x86_64-windows, or all (default: every one whose cross compiler is found; "
+        "x86_64-linux is always built)",
+    )
     p.set_defaults(func=cmd_build)
+    p = sub.add_parser(
+        "crosscheck",
+        help="write the fmi-cross-check tree of the native FMUs (every platform) and import each FMU with "
+        "the importers available here (fmpy, the master, the C hosts under qemu and wine, libcosim, Ecos)",
+    )
+    p.add_argument("--dest", type=Path, required=True, help="the vendor folder to write (fmus/, results/)")
+    p.add_argument("--platforms", type=_platform_list, default=None, metavar="LIST", help="as for build")
+    p.set_defaults(func=cmd_crosscheck)
 
 
 def _add_run(sub: Any) -> None:
