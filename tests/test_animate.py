@@ -160,6 +160,7 @@ def test_the_sidecar_gives_the_geometry(tmp_path) -> None:
         geometry_of(result)
 
 
+@pytest.mark.slow
 def test_every_kind_of_results_csv(fmu_dir, tmp_path) -> None:
     """The paper loop in-process, an SSP run of the platform and a drive: each animates."""
     paper = tmp_path / "paper.csv"

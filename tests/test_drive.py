@@ -106,6 +106,7 @@ def test_the_default_experiment_covers_every_manoeuvre_and_its_washout(archive) 
     assert (driving_source_dir() / "SystemStructure.ssd").is_file()
 
 
+@pytest.mark.slow
 def test_fdsc_run_with_a_parameter_set_equals_fdsc_drive(archive, tmp_path, capsys) -> None:
     out = tmp_path / "run.csv"
     argv = ["run", str(archive), "--parameter-set", "braking_improved", "--stop-time", "0.3", "-q"]
@@ -126,6 +127,7 @@ def test_fdsc_run_with_a_parameter_set_equals_fdsc_drive(archive, tmp_path, caps
     assert np.max(np.abs(other["cueing.beta_ref"] - drive["cueing.beta_ref"])) > 1e-6
 
 
+@pytest.mark.slow
 def test_fdsc_drive_writes_results_metrics_figures_and_plots(archive, tmp_path, capsys) -> None:
     out = tmp_path / "drive"
     argv = ["drive", "--ssp", str(archive), "--manoeuvre", "sine-steer", "--cueing", "classical"]
@@ -222,6 +224,7 @@ def test_bad_manoeuvre_and_missing_file_are_one_line(tmp_path, capsys) -> None:
     assert "invalid choice: 'fast'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_failed_drive_keeps_its_rows(archive, tmp_path, capsys) -> None:
     """The platform without force (F_max = 1 N), soft end stops, the driver off centre: it falls, tips, and
     the plant fails when the legs describe no pose; the rows up to there are in drive.csv."""
@@ -275,6 +278,7 @@ def test_fdsc_build_writes_the_driving_ssp(fmu_dir, tmp_path, monkeypatch, capsy
     assert capsys.readouterr().out.strip() == f"{tmp_path / DRIVING_SSP_NAME}: 0 problems"
 
 
+@pytest.mark.slow
 def test_the_native_driving_ssp_gives_the_python_flavours_run(archive, tmp_path_factory, tmp_path) -> None:
     """DrivingSimulatorNative.ssp (what fdsc build writes from fmus-native/) drives the same run bit for bit."""
     from native_fmu_helpers import build_native

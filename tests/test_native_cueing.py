@@ -327,6 +327,7 @@ def test_products_and_transpose_bit_identical(lib: ctypes.CDLL) -> None:
         assert _bytes(out) == _bytes(_flat(linear.transpose(a)))
 
 
+@pytest.mark.slow
 def test_expm_and_discretize_bit_identical(lib: ctypes.CDLL) -> None:
     """Random matrices of every norm, up to those whose scaling overflows (Python's two errors)."""
     rng = random.Random(63)
@@ -429,6 +430,7 @@ def c_weights(w: mpc.MpcWeights) -> Weights:
     )
 
 
+@pytest.mark.slow
 def test_planner_references_and_plans_bit_identical(lib: ctypes.CDLL) -> None:
     rng = random.Random(65)
     plans = 0
@@ -631,6 +633,7 @@ def random_inputs(rng: random.Random, scale: float) -> tuple[list[float], list[f
     return inputs, preview
 
 
+@pytest.mark.slow
 def test_random_inputs_settings_and_step_sizes(lib: ctypes.CDLL) -> None:
     """Random settings, inputs of every size (limits acting or not) held over random steps, changing step
     sizes (the discretization cache), and a few steps Python refuses."""

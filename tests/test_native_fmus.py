@@ -128,6 +128,7 @@ def test_binary_has_no_writable_global_data(libs, fmu) -> None:
     assert "fdsc_variables" in table.stdout
 
 
+@pytest.mark.outside_tool
 def test_sources_compile_without_warnings(tmp_path) -> None:
     """The shipped sources/ alone, with -Werror and stricter warnings than the build's."""
     from fmu_export.native_build import compile_binary, stage_sources

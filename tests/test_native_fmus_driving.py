@@ -120,6 +120,7 @@ def _core_outputs(core: VehicleManoeuvreCore, names: list[str]) -> tuple:
     return [reals[n] for n in names], [int(sample[-2]), int(sample[-1])], []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("manoeuvre", [0, 1, 2])
 def test_vehicle_outputs_bit_identical_over_each_manoeuvre(libs, py_libs, manoeuvre) -> None:
     """Every output (head signals, diagnostics, preview, phase, cone hits) at every 1 ms step, to 2 s after
@@ -156,6 +157,7 @@ def test_vehicle_outputs_bit_identical_over_each_manoeuvre(libs, py_libs, manoeu
     assert steps > 7000 and len(phases) >= 3  # the manoeuvre ran through its phases
 
 
+@pytest.mark.slow
 def test_vehicle_table_manoeuvre_and_other_settings_bit_identical(libs, py_libs, tmp_path) -> None:
     table = tmp_path / "drive.csv"
     table.write_text(TABLE)
@@ -184,6 +186,7 @@ def _vehicle_signals(
     return rows
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", [0, 1, 2])
 @pytest.mark.parametrize("manoeuvre", [0, 1, 2])
 def test_cueing_outputs_bit_identical_for_each_algorithm_and_manoeuvre(

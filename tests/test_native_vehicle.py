@@ -650,6 +650,7 @@ def test_full_manoeuvres_bit_identical(lib: ctypes.CDLL, manoeuvre: int) -> None
     assert compared == len(times) > 7000
 
 
+@pytest.mark.slow
 def test_random_parameter_sets_and_step_sizes(lib: ctypes.CDLL) -> None:
     rng = random.Random(46)
     compared = 0
@@ -959,6 +960,7 @@ def test_files_and_file_names_like_python(
             assert status == 0 and out.value.decode() == expected, (folder, name)
 
 
+@pytest.mark.slow
 def test_table_manoeuvre_bit_identical(lib: ctypes.CDLL, tmp_path: Path) -> None:
     rng = random.Random(48)
     compared = 0
@@ -1053,6 +1055,7 @@ int main(void) {
 """
 
 
+@pytest.mark.slow
 def test_sanitizers_on_manoeuvres_and_tables(tmp_path: Path) -> None:
     """Every manoeuvre and random tables under -fsanitize=address,undefined: 0 findings, the Python results."""
     driver = tmp_path / "driver.c"

@@ -11,11 +11,13 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import zipfile
 from pathlib import Path
 
+import builds
 import numpy as np
 import pytest
 
@@ -55,13 +57,17 @@ def extra_table(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory, extra_table) -> Path:
-    """``fdsc build --table my_profile.csv`` into a fresh folder: both flavours and both SSPs."""
-    dest = tmp_path_factory.mktemp("build")
+def built(extra_table) -> Path:
+    """``fdsc build --table my_profile.csv``: both flavours and both SSPs, a shared read-only set of
+    tests/builds.py (keyed by the table's content as well)."""
     # x86_64-linux only: the tables are the same in every platform's FMU (tests/test_platforms.py builds those)
     platforms = ["--platforms", "x86_64-linux"]
-    assert fdsc(["build", "--dest", str(dest), "--table", str(extra_table), *platforms]) == 0
-    return dest
+
+    def build(dest: Path) -> None:
+        assert fdsc(["build", "--dest", str(dest), "--table", str(extra_table), *platforms]) == 0
+
+    digest = hashlib.sha256(extra_table.read_bytes()).hexdigest()
+    return builds.cached_set("tree-table", build, (extra_table.name, digest))
 
 
 def reference_system(fmu: Path, table_file: str) -> System:

@@ -37,6 +37,7 @@ def test_validates_with_units_and_descriptions(fmu_dir, name) -> None:
             assert real.get("unit") in units, v.get("name")
 
 
+@pytest.mark.slow
 def test_outputs_equal_the_core_and_rest_is_gravity(fmu_dir) -> None:
     core = VehicleManoeuvreCore(VehicleParameters(), DriverSettings(), ManoeuvreSettings())
     with Slave(fmu_dir / "VehicleManoeuvre.fmu") as s:
@@ -49,6 +50,7 @@ def test_outputs_equal_the_core_and_rest_is_gravity(fmu_dir) -> None:
         assert s.get("manoeuvre_phase") == [1] and s.get("cone_hits") == [0]
 
 
+@pytest.mark.slow
 def test_state_round_trip_is_bit_exact(fmu_dir) -> None:
     def drive(s, steps):
         out = []
