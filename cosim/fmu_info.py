@@ -15,11 +15,13 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from stat import S_ISREG
 from typing import Any
 
 from fmpy import read_model_description
 
 from .errors import SystemDefinitionError
+from .fmu_check import check_model_identifier
 
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 """FMI 2.0 variable types (FMI 3.0 names are mapped onto them by :data:`VALUE_TYPE`)."""
@@ -118,10 +120,15 @@ def read_fmu_info(path: Path | str, owner: str | None = None) -> FmuInfo:
         stat = path.stat()
     except OSError:
         raise SystemDefinitionError(f"FMU {path}{of} does not exist") from None
+    if not S_ISREG(stat.st_mode):
+        raise SystemDefinitionError(f"FMU {path}{of} is not a regular file")
     try:
-        return _read(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+        info = _read(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
     except _Unreadable as exc:
         raise SystemDefinitionError(f"FMU {path}{of}: cannot read the model description: {exc}") from None
+    if info.model_identifier is not None:
+        check_model_identifier(info.model_identifier, f"FMU {path}{of}")
+    return info
 
 
 class _Unreadable(Exception):
@@ -245,9 +252,14 @@ def feed(fed: dict[str, str], source: str, target: str) -> str | None:
 
 
 # ------------------------------------------------------------------------------------------ values
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+"""The FMI Integer range (fmi2Integer and fmi3Int32 are 32-bit)."""
+
+
 def convert_value(value: Any, type_name: str, name: str) -> Any:
     """Convert a value (number, or text from the command line or an SSV) to the FMI type ``type_name``."""
     kind = VALUE_TYPE.get(type_name, type_name)
+    out_of_range = False
     try:
         if kind == "Real":
             out = float(value)
@@ -257,10 +269,16 @@ def convert_value(value: Any, type_name: str, name: str) -> Any:
         if kind == "Integer":
             if isinstance(value, str):
                 value = value.strip()
-            number = float(value)
-            if number != int(number):
+            if isinstance(value, str):
+                number = int(value) if value.lstrip("+-").isdigit() else float(value)
+            else:
+                number = value
+            if isinstance(number, float) and number != int(number):
                 raise ValueError
-            return int(number)
+            number = int(number)
+            if INT32_MIN <= number <= INT32_MAX:
+                return number
+            out_of_range = True
         if kind == "Boolean":
             if isinstance(value, str):
                 lowered = value.strip().lower()
@@ -276,4 +294,8 @@ def convert_value(value: Any, type_name: str, name: str) -> Any:
             return str(value)
     except (TypeError, ValueError, OverflowError):
         pass
+    if out_of_range:
+        raise SystemDefinitionError(
+            f"{name}: {value!r} is outside the FMI Integer range [{INT32_MIN}, {INT32_MAX}]"
+        )
     raise SystemDefinitionError(f"{name}: {value!r} is not a valid {type_name} value")

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from fmpy import calloc, extract, free
+from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -36,7 +36,9 @@ from fmpy.fmi3 import FMU3Slave
 
 from .errors import MasterError, SystemDefinitionError
 from .fmi_logger import logger_callback
+from .fmu_check import binary_member, check_binary_file, identifier_problem
 from .fmu_info import FmuInfo, FmuVariable, convert_value, read_fmu_info, setting_problem
+from .ssp.archive import extract_archive
 
 FMU_LOG = logging.getLogger("cosim.fmu")
 """Where the FMUs' own log messages go (level from the FMI status: ok -> DEBUG, warning -> WARNING ...)."""
@@ -132,10 +134,16 @@ class FmuInstance:
         self.step_time = 0.0
         self.io_time = 0.0
         self.owns_folder = extracted is None
-        self.unzip_dir = tempfile.mkdtemp(prefix=f"fdsc_{name}_") if extracted is None else str(extracted)
+        safe = name if identifier_problem(name) is None else "component"
+        self.unzip_dir = tempfile.mkdtemp(prefix=f"fdsc_{safe}_") if extracted is None else str(extracted)
         try:
             if self.owns_folder:
-                extract(str(self.path), unzipdir=self.unzip_dir)
+                extract_archive(self.path, Path(self.unzip_dir), kind="FMU")
+            check_binary_file(
+                Path(self.unzip_dir) / binary_member(self.info.fmi_version, self.info.model_identifier),
+                self.info.fmi_version,
+                f"FMU {self.path} of component {name!r}",
+            )
             self._load()
         except Exception:
             self._remove_folder()

@@ -57,6 +57,13 @@ PROGRESS_EVERY = 100
 """Communication steps between two updates of the progress bar."""
 
 
+MAX_STEPS = 2**53
+"""Most communication steps of one run: beyond 2^53 the step index (a double in the loop) is not exact."""
+RESOLVABLE_STEPS = 1 << 20
+"""The step must be at least this many times the spacing of doubles at the largest time of the run, so that
+``start + k * step`` advances by (nearly) one step each time (a 1 ms step at t = 1e16 s does not)."""
+
+
 @dataclass
 class RunOptions:
     """How to run a system: time span, step, coupling, what to record and where to write it."""
@@ -103,6 +110,18 @@ class RunOptions:
             if self.checkpoint_file is None and self.output is None:
                 raise OptionsError("checkpoint_every needs checkpoint_file or output to name the checkpoint")
         steps = (self.stop_time - self.start_time) / self.step
+        if not math.isfinite(steps) or steps > MAX_STEPS:
+            raise OptionsError(
+                f"({self.stop_time!r} - {self.start_time!r}) s / step {self.step!r} s is {steps:.6g} steps, "
+                f"more than the limit of 2^53 = {MAX_STEPS} (the step index is no longer exact)"
+            )
+        horizon = max(abs(self.start_time), abs(self.stop_time))
+        if self.step < RESOLVABLE_STEPS * math.ulp(horizon) or self.step < sys.float_info.min:
+            raise OptionsError(
+                f"step {self.step!r} s cannot be represented at t = {horizon!r} s: the time resolution there "
+                f"is {math.ulp(horizon):.3g} s, and the step must be at least {RESOLVABLE_STEPS} times it "
+                f"(and a normal number, >= {sys.float_info.min:.3g})"
+            )
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise OptionsError(
                 f"stop_time - start_time = {self.stop_time - self.start_time!r} s is not a whole "

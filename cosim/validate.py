@@ -7,9 +7,11 @@ from pathlib import Path
 
 from fmpy.validation import validate_fmu
 
-from .errors import MissingFileError
+from .errors import MissingFileError, SystemDefinitionError
+from .fmu_check import archive_problems
 from .fmu_info import read_fmu_info
 from .ssp import describe_ssp, validate_ssp
+from .ssp.archive import check_regular_file
 
 
 def validate_fmu_file(path: Path) -> list[str]:
@@ -17,9 +19,17 @@ def validate_fmu_file(path: Path) -> list[str]:
     if not path.exists():
         return [f"{path} does not exist"]
     try:
-        return [str(p) for p in validate_fmu(str(path))]
+        check_regular_file(path, "FMU")
+        problems = [str(p) for p in validate_fmu(str(path))]
     except Exception as exc:  # noqa: BLE001 - a broken archive is a problem, not a crash
         return [f"cannot read {path}: {exc}"]
+    try:
+        info = read_fmu_info(path)
+    except SystemDefinitionError as exc:
+        return [*problems, str(exc)]
+    if info.model_identifier is not None:
+        problems += archive_problems(path, info.fmi_version, info.model_identifier)
+    return problems
 
 
 def validate_paths(paths: Iterable[Path]) -> list[tuple[Path, list[str]]]:

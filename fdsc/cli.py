@@ -13,6 +13,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
+import signal
+import stat
 import sys
 import time
 from collections.abc import Sequence
@@ -44,6 +47,45 @@ def _parse_assignment(text: str) -> tuple[str, str]:
     if "." not in key:
         raise argparse.ArgumentTypeError(f"expected instance.variable=value, got {text!r}")
     return key.strip(), value.strip()
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if not 1 <= value <= 100_000:
+        raise argparse.ArgumentTypeError(f"expected a whole number from 1 to 100000, got {text!r}")
+    return value
+
+
+def _check_text_file(path: Path | str, what: str = "results file") -> Path:
+    """Refuse, with one line, a ``path`` that is not a regular UTF-8 text file (a binary CSV, a device,
+    a FIFO), reading it in chunks and before any parser sees it."""
+    import codecs
+
+    path = Path(path)
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        raise CommandError(f"{what} {path} does not exist") from None
+    if not stat.S_ISREG(mode):
+        raise CommandError(f"{what} {path} is not a regular file (a folder, device or FIFO)")
+    decoder = codecs.getincrementaldecoder("utf-8")()
+    offset = 0
+    with path.open("rb") as handle:
+        while chunk := handle.read(1 << 20):
+            nul = chunk.find(b"\0")
+            if nul >= 0:
+                raise CommandError(f"{what} {path} is binary (a NUL byte at {offset + nul}), not a CSV text")
+            try:
+                decoder.decode(chunk)
+            except UnicodeDecodeError as exc:
+                raise CommandError(
+                    f"{what} {path} is not UTF-8 text (byte {offset + exc.start}), not a CSV"
+                ) from None
+            offset += len(chunk)
+    return path
 
 
 def _parse_axis(text: str) -> tuple[str, list[str]]:
@@ -105,6 +147,81 @@ def _run_options(args: argparse.Namespace, system: System, output: Path | None) 
     )
 
 
+def _check_record_patterns(system: System, patterns: Sequence[str]) -> None:
+    """Refuse a ``--record`` pattern that matches no output of the system (it would record nothing)."""
+    from fnmatch import fnmatchcase
+
+    from cosim.fmu_info import read_fmu_info
+
+    names = [
+        f"{name}.{variable}"
+        for name, component in system.components.items()
+        for variable in read_fmu_info(component.fmu, name).names("output")
+    ]
+    for pattern in patterns:
+        if not any(fnmatchcase(name, pattern) for name in names):
+            raise CommandError(
+                f"--record {pattern!r} matches no output of the system (instance.variable globs, e.g. "
+                f"{names[0] if names else 'plant.x'!r})"
+            )
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` name one file (resolved paths, then inodes: hard links too)."""
+    try:
+        if a.resolve() == b.resolve():
+            return True
+    except (OSError, RuntimeError):
+        return False
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def _refuse_outputs_over_inputs(
+    args: argparse.Namespace, system: System, output: Path, options: dict[str, Any]
+) -> None:
+    """Refuse an output (CSV, sidecar, checkpoint) that is an input of the run (the SSP, a file a parameter
+    names, the checkpoint resumed) or an existing special file (a device, a FIFO: no ``/dev/null.json``)."""
+    inputs: list[tuple[str, Path]] = []
+    source = system.metadata.get("ssp")
+    if source is not None:
+        inputs.append(("SSP", Path(source)))
+    elif args.ssp:
+        inputs.append(("SSP", Path(args.ssp)))
+    if options.get("resume") is not None:
+        inputs.append(("checkpoint resumed", Path(options["resume"])))
+    for name, component in system.components.items():
+        inputs.append((f"FMU of {name}", Path(component.fmu)))
+        for variable, value in component.parameters.items():
+            if isinstance(value, str) and value and "\x00" not in value:
+                candidate = Path(value)
+                try:
+                    if candidate.is_file():
+                        inputs.append((f"file of {name}.{variable}", candidate))
+                except OSError:
+                    pass
+    checkpoint = options.get("checkpoint_file")
+    if checkpoint is None and options.get("checkpoint_every") is not None:
+        checkpoint = output.with_name(output.name + ".checkpoint.npz")
+    outputs = [("--output", output), ("the sidecar", output.with_name(output.name + ".json"))]
+    if checkpoint is not None:
+        outputs.append(("--checkpoint-file", Path(checkpoint)))
+    for what, path in outputs:
+        try:
+            mode = path.stat().st_mode
+        except OSError:
+            mode = None
+        if mode is not None and not stat.S_ISREG(mode):
+            raise CommandError(f"{what} {path} is not a regular file (a folder, device or FIFO); name a file")
+        for kind, source_path in inputs:
+            if _same_file(path, source_path):
+                raise CommandError(
+                    f"{what} {path} is the run's {kind} {source_path}: refusing to overwrite an input"
+                )
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from cosim.master import simulate
     from cosim.results import statistics_line
@@ -113,7 +230,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     for key, value in args.set or ():
         system.set(key, value)
     output = Path(args.output)
-    result = simulate(system, **_run_options(args, system, output))
+    options = _run_options(args, system, output)
+    _check_record_patterns(system, options["record"])
+    _refuse_outputs_over_inputs(args, system, output, options)
+    result = simulate(system, **options)
     if not args.quiet:
         print(statistics_line(result.statistics))
         if args.real_time:
@@ -139,7 +259,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from fdsc_apps.plots import plot_columns, plot_errors, plot_pose  # matplotlib
 
     paths = [args.results, *(args.compare or ())]
-    results = [read_csv(p) for p in paths]
+    results = [read_csv(_check_text_file(p)) for p in paths]
     for path, result in zip(paths, results):
         result.metadata.setdefault("label", Path(path).stem)
     if args.columns:
@@ -511,6 +631,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     """``fdsc animate``: the platform moving, from a results CSV with the plant's outputs."""
     from fdsc_apps.animate import animate
 
+    _check_text_file(args.results)
     out = animate(args.results, args.output, **{name: getattr(args, name) for name in ANIMATION_OPTIONS})
     print(
         f"wrote {out.path}: {out.frames} frames at {out.fps:g} fps, t = {out.start:g} .. {out.stop:g} s "
@@ -530,16 +651,16 @@ def _add_animate(sub: Any) -> None:
     p.add_argument(
         "--output", "-o", required=True, help="animation file: .gif, or .mp4 when ffmpeg is on PATH"
     )
-    p.add_argument("--fps", type=int, default=20, help="frames per second (default 20)")
+    p.add_argument("--fps", type=_positive_int, default=20, help="frames per second (default 20)")
     p.add_argument("--start", type=float, help="first time shown [s] (default: the first row)")
     p.add_argument("--stop", type=float, help="last time shown [s] (default: the last row)")
     p.add_argument(
         "--every",
-        type=int,
+        type=_positive_int,
         help="use every n-th row (default: the stride that plays the run in real time at --fps)",
     )
     p.add_argument("--instance", default="plant", help="instance name of the platform (default plant)")
-    p.add_argument("--dpi", type=int, default=80, help="resolution (default 80: 512 x 448 pixels)")
+    p.add_argument("--dpi", type=_positive_int, default=80, help="resolution (default 80: 512 x 448 pixels)")
     p.set_defaults(func=cmd_animate)
 
 
@@ -562,11 +683,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         for handler in logging.getLogger().handlers:
             if not any(isinstance(f, _ReportedInTheError) for f in handler.filters):
                 handler.addFilter(_ReportedInTheError())
+    previous = _terminate_as_interrupt()
     try:
         return int(args.func(args))
+    except _Terminated:
+        print("fdsc: terminated", file=sys.stderr)
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         print("fdsc: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        if args.debug:
+            raise
+        print(f"fdsc {args.command}: error: out of memory (the run or input is too large)", file=sys.stderr)
+        return 1
     except (FdscError, OSError) as exc:
         if args.debug:
             raise
@@ -580,6 +710,30 @@ def main(argv: Sequence[str] | None = None) -> int:
                 file=sys.stderr,
             )
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C, so that every ``finally`` and clean-up runs (the
+    extracted SSP and FMU folders are removed) before the process exits with status 143."""
+
+
+def _raise_terminated(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
+def _terminate_as_interrupt() -> Any:
+    """Install the SIGTERM handler (main thread only); return the previous one (None: not installed)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    try:
+        return signal.signal(signal.SIGTERM, _raise_terminated)
+    except (ValueError, OSError):
+        return None
 
 
 if __name__ == "__main__":

@@ -290,7 +290,9 @@ def build_all(
     with ThreadPoolExecutor(max_workers=build_jobs()) as pool:
         native = submit_native_fmus(pool, native_dir)
         fmi3 = submit_native_fmus(pool, fmi3_dir, fmi_version="3.0")
-        loop = pool.submit(build_library, dest)  # the compiled stepping loop for native systems: native-loop/
+        # the compiled stepping loop for native systems: the per-user cache runs load it from, and a copy
+        # in native-loop/ (never loaded by a run)
+        loop = pool.submit(lambda: (build_library(), build_library(dest))[1])
         outputs = build_fmus(dest / "fmus")
         native_fmus, fmi3_fmus, library = (
             [f.result() for f in native],

@@ -1,6 +1,12 @@
 """Build and load the native helpers of the master: the compiled stepping loop (``fdsc_loop.c``) and the
-CSV formatter (``fdsc_format.c``), one library. ``fdsc build`` compiles it into ``build/native-loop/``; a run
-that finds none there compiles it on first use (gcc, or $CC).
+CSV formatter (``fdsc_format.c``), one library.
+
+A run loads the library only from the per-user cache, ``$XDG_CACHE_HOME/fdsc/native-loop/`` (default
+``~/.cache/fdsc/native-loop/``), never from the working directory: the folders are created 0700 and
+refused when they are links, owned by another user or writable by group or others; the library is
+compiled there on first use (gcc, or $CC) and its SHA-256, recorded next to it at build
+(``<library>.sha256``), is checked before every load (a library that does not match is built again).
+``fdsc build`` also puts a copy into ``build/native-loop/``, which no run loads.
 
 The library's name carries a digest of its source, the FMI headers, the flags and the compiler, so a
 changed source or compiler never loads a stale library; it is written to a temporary name and renamed, so
@@ -14,6 +20,7 @@ import functools
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import tempfile
 import threading
@@ -22,7 +29,6 @@ from pathlib import Path
 import fmpy
 
 from ..errors import FdscError
-from ..paths import BUILD_DIR
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "fdsc_loop.c"
@@ -50,6 +56,11 @@ LDFLAGS = ("-shared", "-Wl,-z,defs", "-lm")
 TABLES_HEADER = "fdsc_format_tables.h"
 LIBRARY_FOLDER = "native-loop"
 """The library's folder in a build folder (``build/native-loop/``)."""
+
+BUILD_DIR: Path | None = None
+"""The folder whose ``native-loop/`` a run loads the library from; None (the default): the per-user cache
+(:func:`cache_dir`). Tests point it at a private folder."""
+DIGEST_SUFFIX = ".sha256"
 
 _LOADED: dict[Path, ctypes.CDLL] = {}
 _LOCK = threading.Lock()
@@ -135,15 +146,67 @@ def library_name() -> str:
     return f"fdsc_loop-{digest.hexdigest()[:16]}{fmpy.sharedLibraryExtension}"
 
 
+def cache_dir() -> Path:
+    """The per-user cache folder of fdsc: ``$XDG_CACHE_HOME/fdsc`` (an absolute XDG_CACHE_HOME), else
+    ``~/.cache/fdsc``."""
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    root = Path(base) if base and Path(base).is_absolute() else Path.home() / ".cache"
+    return root / "fdsc"
+
+
+def _private_folder(folder: Path) -> Path:
+    """``folder`` created 0700 when missing; refused (:class:`LoopBuildError`) when it is a link, not a
+    folder, owned by another user, or writable by group or others."""
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        info = folder.lstat()
+    except OSError as exc:
+        raise LoopBuildError(f"cannot create the library cache {folder}: {exc}") from None
+    problem = None
+    if stat.S_ISLNK(info.st_mode) or not stat.S_ISDIR(info.st_mode):
+        problem = "it is not a folder (a link?)"
+    elif hasattr(os, "geteuid") and info.st_uid != os.geteuid():
+        problem = f"it is owned by user {info.st_uid}, not by this user"
+    elif info.st_mode & 0o022:
+        problem = f"it is writable by others (mode {stat.S_IMODE(info.st_mode):o})"
+    if problem:
+        raise LoopBuildError(f"refusing the library cache {folder}: {problem}")
+    return folder
+
+
 def library_path(build_dir: Path | str | None = None) -> Path:
-    """Where the library of this source lives in ``build_dir`` (default: ``build/``)."""
-    return Path(BUILD_DIR if build_dir is None else build_dir) / LIBRARY_FOLDER / library_name()
+    """Where the library of this source lives: ``build_dir/native-loop/`` when given, else the folder a
+    run loads from (:data:`BUILD_DIR`, by default the per-user cache, :func:`cache_dir`)."""
+    if build_dir is None:
+        build_dir = BUILD_DIR if BUILD_DIR is not None else cache_dir()
+    return Path(build_dir) / LIBRARY_FOLDER / library_name()
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _digest_path(target: Path) -> Path:
+    return target.with_name(target.name + DIGEST_SUFFIX)
+
+
+def verified(target: Path) -> bool:
+    """True when ``target`` is a regular file whose SHA-256 is the one recorded at its build."""
+    try:
+        if not stat.S_ISREG(target.lstat().st_mode):
+            return False
+        return _digest_path(target).read_text().strip() == _sha256(target)
+    except OSError:
+        return False
 
 
 def build_library(build_dir: Path | str | None = None) -> Path:
     """Compile ``fdsc_loop.c`` into ``build_dir/native-loop/`` (kept when it is current); return its path."""
     target = library_path(build_dir)
-    if target.is_file():
+    if build_dir is None:
+        _private_folder(target.parent.parent)
+        _private_folder(target.parent)
+    if verified(target):
         return target
     compiler = _compiler()
     if shutil.which(compiler) is None:
@@ -153,6 +216,7 @@ def build_library(build_dir: Path | str | None = None) -> Path:
             "--no-compiled)"
         )
     target.parent.mkdir(parents=True, exist_ok=True)
+    digest_file = _digest_path(target)
     descriptor, partial_name = tempfile.mkstemp(
         prefix=target.stem + ".", suffix=".partial", dir=target.parent
     )
@@ -177,22 +241,35 @@ def build_library(build_dir: Path | str | None = None) -> Path:
         if done.returncode != 0:
             raise LoopBuildError(f"compiling the stepping loop {SOURCE.name} failed:\n{done.stderr.strip()}")
         os.chmod(partial, 0o755)
+        digest_partial = partial.with_name(partial.name + DIGEST_SUFFIX)
+        digest_partial.write_text(_sha256(partial) + "\n")
+        os.replace(digest_partial, digest_file)
         os.replace(partial, target)
     finally:
         partial.unlink(missing_ok=True)
+        partial.with_name(partial.name + DIGEST_SUFFIX).unlink(missing_ok=True)
     return target
 
 
 def load_library(build_dir: Path | str | None = None, build: bool = True) -> ctypes.CDLL:
-    """The loop library of ``build_dir`` (built there on first use unless ``build`` is False), loaded once
-    per process."""
+    """The loop library of ``build_dir`` (default: the per-user cache; built there on first use unless
+    ``build`` is False), checked against its recorded SHA-256 and loaded once per process."""
     with _LOCK:
         if build:
             path = build_library(build_dir)
+            if not verified(path):  # a concurrent build replaced it between the two files: build again
+                _digest_path(path).unlink(missing_ok=True)
+                path = build_library(build_dir)
         else:
             path = library_path(build_dir)
             if not path.is_file():
                 raise LoopBuildError(f"{path} is not built ('fdsc build' builds it)")
+        if build_dir is None:
+            _private_folder(path.parent)
+        if not verified(path):
+            raise LoopBuildError(
+                f"refusing the stepping loop {path}: its SHA-256 is not the one recorded at its build"
+            )
         library = _LOADED.get(path)
         if library is None:
             try:

@@ -14,6 +14,7 @@ import stat
 import tempfile
 import weakref
 import zipfile
+import zlib
 from pathlib import Path, PurePosixPath
 
 from ..errors import SspError
@@ -25,6 +26,17 @@ MAX_COMPRESSION_RATIO = 100
 """Largest uncompressed/compressed ratio of a member larger than :data:`RATIO_CHECK_BYTES`."""
 RATIO_CHECK_BYTES = 1 << 20
 MAX_MEMBERS = 10_000
+"""Most members of one archive."""
+MAX_TOTAL_BYTES = 2 << 30
+"""Largest total an SSP may make fdsc extract [bytes]: the SSP itself and, for each component, its FMU
+(each instance extracts its own copy), checked on the declared sizes before anything is extracted (an
+archive member that expands beyond its declared size is stopped)."""
+MAX_TOTAL_FILES = 100_000
+"""Most files an SSP may make fdsc extract: the SSP's members and each component's FMU's."""
+MAX_COMPONENTS = 1_000
+"""Most components of one SSP."""
+MAX_CONNECTIONS = 100_000
+"""Most connections of one SSP."""
 
 
 class SspPackage:
@@ -107,12 +119,43 @@ def check_member_name(archive: Path, name: str) -> PurePosixPath:
     return PurePosixPath(*[p for p in name.split("/") if p not in ("", ".")])
 
 
-def extract_archive(archive: Path, dest: Path) -> None:
+def check_regular_file(path: Path | str, what: str) -> None:
+    """Refuse, without opening it (no blocking on a FIFO, no endless read of a device), a ``path`` that is
+    not a regular file: :class:`SspError` naming ``what``."""
+    try:
+        mode = Path(path).stat().st_mode
+    except OSError:
+        raise FileNotFoundError(f"{what} {path} does not exist") from None
+    if not stat.S_ISREG(mode):
+        kind = (
+            "a FIFO"
+            if stat.S_ISFIFO(mode)
+            else "a device"
+            if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+            else ("a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+        )
+        raise SspError(f"{what} {path} is {kind}; only regular files are read")
+
+
+def archive_totals(archive: Path, kind: str = "FMU") -> tuple[int, int]:
+    """(declared uncompressed bytes, members) of the zip ``archive``, from its central directory only;
+    :class:`SspError` when it is not a readable zip."""
+    check_regular_file(archive, kind)
+    try:
+        with zipfile.ZipFile(archive) as zf:
+            infos = zf.infolist()
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise SspError(f"{archive}: not a readable {kind} (zip) archive: {exc}") from None
+    return sum(info.file_size for info in infos), len(infos)
+
+
+def extract_archive(archive: Path, dest: Path, kind: str = "SSP") -> None:
     """Extract ``archive`` into the empty folder ``dest``, refusing hostile members (see module docstring)."""
+    check_regular_file(archive, kind)
     try:
         zf = zipfile.ZipFile(archive)
-    except (zipfile.BadZipFile, OSError) as exc:
-        raise SspError(f"{archive}: not a readable SSP (zip) archive: {exc}") from None
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise SspError(f"{archive}: not a readable {kind} (zip) archive: {exc}") from None
     with zf:
         infos = zf.infolist()
         if len(infos) > MAX_MEMBERS:
@@ -171,7 +214,14 @@ def extract_archive(archive: Path, dest: Path) -> None:
                         out.write(chunk)
             except FileExistsError:
                 raise SspError(f"{archive}: archive member {info.filename!r} appears twice") from None
-            except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, ValueError) as exc:
+            except (
+                zipfile.BadZipFile,
+                zipfile.LargeZipFile,
+                OSError,
+                EOFError,
+                ValueError,
+                zlib.error,
+            ) as exc:
                 raise SspError(f"{archive}: cannot extract archive member {info.filename!r}: {exc}") from None
 
 
@@ -180,12 +230,14 @@ def open_package(path: Path | str) -> SspPackage:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"SSP {path} does not exist")
+    if not path.is_dir():
+        check_regular_file(path, "SSP")
     if path.is_dir():
         if not (path / SSD_NAME).is_file():
             raise SspError(f"{path}: no {SSD_NAME} in this folder, so it is not an unpacked SSP")
-        return SspPackage(path, path)
+        return SspPackage(path, path.absolute())
     if path.suffix.lower() == ".ssd":
-        return SspPackage(path.parent, path.parent, ssd_name=path.name)
+        return SspPackage(path.parent, path.parent.absolute(), ssd_name=path.name)
     dest = Path(tempfile.mkdtemp(prefix="fdsc_ssp_"))
     try:
         extract_archive(path, dest)

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import SspError, SystemDefinitionError
+from ..fmu_check import archive_problems
 from ..fmu_info import (
     FMI_VERSIONS,
     FmuInfo,
@@ -25,7 +26,15 @@ from ..fmu_info import (
     setting_problem,
 )
 from ..system import System
-from .archive import SspPackage, open_package
+from .archive import (
+    MAX_COMPONENTS,
+    MAX_CONNECTIONS,
+    MAX_TOTAL_BYTES,
+    MAX_TOTAL_FILES,
+    SspPackage,
+    archive_totals,
+    open_package,
+)
 from .files import names_a_file, resolve_file_parameter
 from .model import Binding, Connector, ParameterSet, Ssd, all_bindings, default_set_names, set_stem
 from .reader import inside, list_parameter_sets, read_ssd
@@ -55,6 +64,9 @@ def _read_fmu(path: Path, display: str) -> FmuInfo:
         raise SspError(
             f"{display}: not an FMI {' or '.join(FMI_VERSIONS)} co-simulation FMU (fmiVersion {info.fmi_version})"
         )
+    problems = archive_problems(path, info.fmi_version, info.model_identifier)
+    if problems:
+        raise SspError(f"{display}: {problems[0].split(': ', 1)[1]}")
     return info
 
 
@@ -73,6 +85,7 @@ class Resolver:
         self.allow_external_files = allow_external_files
         self.fmus: dict[str, Path] = {}
         self.infos: dict[str, FmuInfo] = {}
+        self._check_limits()
         for name, component in ssd.components.items():
             path = inside(
                 package, package.ssd_path.parent, component.source, component.where, "component source"
@@ -85,6 +98,43 @@ class Resolver:
             self.infos[name] = _read_fmu(path, package.display(path))
         self._check_connectors()
         self.fed = self._check_connections()
+
+    def _check_limits(self) -> None:
+        """Refuse, before any FMU is read or extracted, an SSP beyond the documented limits
+        (:mod:`cosim.ssp.archive`): components, connections, and the bytes and files the SSP and each
+        component's FMU extract together."""
+        display = self.package.display(self.package.ssd_path)
+        components, connections = len(self.ssd.components), len(self.ssd.connections)
+        if components > MAX_COMPONENTS:
+            raise SspError(f"{display}: {components} components, more than the limit of {MAX_COMPONENTS}")
+        if connections > MAX_CONNECTIONS:
+            raise SspError(f"{display}: {connections} connections, more than the limit of {MAX_CONNECTIONS}")
+        total_bytes, total_files = 0, 0
+        if self.package.owned:
+            total_bytes, total_files = archive_totals(self.package.source, "SSP")
+        sizes: dict[Path, tuple[int, int]] = {}
+        for component in self.ssd.components.values():
+            path = inside(
+                self.package,
+                self.package.ssd_path.parent,
+                component.source,
+                component.where,
+                "component source",
+            )
+            if path not in sizes:
+                sizes[path] = archive_totals(path, "FMU") if path.suffix.lower() == ".fmu" else (0, 0)
+            total_bytes += sizes[path][0]
+            total_files += sizes[path][1]
+        if total_bytes > MAX_TOTAL_BYTES:
+            raise SspError(
+                f"{display}: the SSP and its components' FMUs expand to {total_bytes} bytes together, more "
+                f"than the limit of {MAX_TOTAL_BYTES}"
+            )
+        if total_files > MAX_TOTAL_FILES:
+            raise SspError(
+                f"{display}: the SSP and its components' FMUs hold {total_files} files together, more than "
+                f"the limit of {MAX_TOTAL_FILES}"
+            )
 
     def _check_connectors(self) -> None:
         for name, component in self.ssd.components.items():
