@@ -1,0 +1,92 @@
+"""Issue 24's hostile-input corpus (tests/hostile_corpus.py) run through ``fdsc``: each attack gives its exit
+code and one error line naming the input and the rule, in bounded time, writes nothing besides its output
+and leaves its temporary folder empty; no traceback, no signal."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hostile_corpus import ATTACKS, MARKER, NATIVE_SSP, Attack
+
+
+def _tree(folder: Path) -> set[str]:
+    return {str(p.relative_to(folder)) for p in folder.rglob("*")}
+
+
+def _environment(tmp: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    env["TMPDIR"] = str(tmp)
+    return env
+
+
+@pytest.mark.parametrize("attack", ATTACKS, ids=[a.name for a in ATTACKS])
+def test_the_attack_is_refused_with_one_line(built, tmp_path, attack: Attack) -> None:
+    work, tmp = tmp_path / "work", tmp_path / "tmp"
+    work.mkdir()
+    tmp.mkdir()
+    argv = attack.build(work, built / NATIVE_SSP)
+    before = _tree(work)
+    start = time.monotonic()
+    done = subprocess.run(
+        [sys.executable, "-m", "fdsc", *argv],
+        cwd=work,
+        env=_environment(tmp),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    elapsed = time.monotonic() - start
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert done.returncode == attack.code, done.stderr
+    assert "Traceback" not in done.stderr
+    if attack.report:
+        assert not lines, done.stderr
+        assert re.search(attack.message, done.stdout), done.stdout
+    elif attack.code == 0:
+        assert not lines, done.stderr
+    elif attack.code == 2:
+        assert re.search(attack.message, lines[-1]), lines
+    else:
+        assert len(lines) == 1, lines
+        assert re.match(rf"fdsc \w+: error: .*{attack.message}", lines[0]), lines[0]
+    assert elapsed < attack.seconds
+    assert not (work / MARKER).exists(), "the attacker's library was loaded"
+    assert _tree(work) - before <= set(attack.outputs)
+    assert not list(tmp.iterdir()), "temporary folders left behind"
+
+
+def test_sigterm_removes_the_temporary_folders(built, tmp_path) -> None:
+    work, tmp = tmp_path / "work", tmp_path / "tmp"
+    work.mkdir()
+    tmp.mkdir()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "fdsc", "run", str(built / NATIVE_SSP), "-o", "out.csv", "--stop-time", "1e4"],
+        cwd=work,
+        env=_environment(tmp),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and len(list(tmp.iterdir())) < 2:  # the SSP and the FMUs extracted
+        time.sleep(0.05)
+    time.sleep(0.3)
+    assert list(tmp.iterdir())
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=30)
+    assert process.returncode == 128 + signal.SIGTERM, err
+    assert err.strip().splitlines()[-1] == "fdsc: terminated"
+    assert not list(tmp.iterdir()), "temporary folders left behind after SIGTERM"
+
+
+def test_the_corpus_covers_every_class() -> None:
+    kinds = {attack.kind for attack in ATTACKS}
+    assert kinds == {"code", "resources", "one line", "values", "outputs"}
+    assert len({attack.name for attack in ATTACKS}) == len(ATTACKS)
