@@ -22,7 +22,9 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-from .checkpoints import read_checkpoint, write_checkpoint
+import numpy as np
+
+from .checkpoints import file_digest, read_checkpoint, write_checkpoint
 from .couplings import COUPLINGS, Coupling
 from .errors import AlgebraicLoopError, MasterError, OptionsError, SystemDefinitionError
 from .fmu_info import convert_value
@@ -156,6 +158,8 @@ class CoSimulation:
         self.options = options
         self.reuse = reuse
         self.instances: dict[str, FmuInstance] = {}
+        self._fmu_digests: dict[str, str] | None = None
+        self._parameters: dict[str, Any] = {}
         try:
             for name, component in system.components.items():
                 self.instances[name] = open_instance(component.fmu, name)
@@ -193,6 +197,11 @@ class CoSimulation:
             if owner not in self.instances:
                 raise SystemDefinitionError(f"unknown component {owner!r} in {key!r}")
             extra.setdefault(owner, {})[variable] = value
+        self._parameters = {
+            f"{name}.{variable}": _canonical(value)
+            for name in self.order
+            for variable, value in {**self.system.components[name].parameters, **extra.get(name, {})}.items()
+        }
         for name in self.order:
             instance = self.instances[name]
             instance.begin(options.start_time)
@@ -345,11 +354,21 @@ class CoSimulation:
         return out.with_name(out.name + ".checkpoint.npz")
 
     def _checkpoint_header(self) -> dict[str, Any]:
+        """What binds a checkpoint to its run (compared entry by entry at resume, in this order)."""
+        if self._fmu_digests is None:
+            self._fmu_digests = {
+                name: file_digest(self.system.components[name].fmu) for name in self.system.components
+            }
         return {
             "columns": self.columns,
             "step": self.options.step,
             "start_time": self.options.start_time,
             "coupling": self.options.coupling,
+            "record_every": self.options.record_every,
+            "system": self.system.name,
+            "fmus": self._fmu_digests,
+            "connections": [[c.source, c.target, c.factor, c.offset] for c in self.system.connections],
+            "parameters": self._parameters,
         }
 
     def _checkpoint(self, k: int, recorder: Recorder) -> None:
@@ -362,8 +381,30 @@ class CoSimulation:
         """Restore the FMU states and rows of a checkpoint; return its step index."""
         expected = {**self._checkpoint_header(), "instances": list(self.instances)}
         header, rows, states = read_checkpoint(path, expected)
-        k = int(header["step_index"])
-        t = self.options.start_time + k * self.options.step
+        k = header.get("step_index")
+        options = self.options
+        if not isinstance(k, int) or isinstance(k, bool) or k < 0:
+            raise SystemDefinitionError(f"checkpoint {path} is refused: its step index {k!r} is not a step")
+        t = options.start_time + k * options.step
+        if k > options.n_steps:
+            raise SystemDefinitionError(
+                f"checkpoint {path} is at t = {t:.9g} s, after this run's stop time {options.stop_time!r} s"
+            )
+        due = [i for i in range(k + 1) if recorder.due[i]]
+        times = options.start_time + np.asarray(due, dtype=float) * options.step
+        if (
+            rows.shape != (len(due), len(self.columns))
+            or not np.all(np.isfinite(rows))
+            or not np.allclose(rows[:, 0], times, rtol=1e-12, atol=1e-9 * options.step)
+        ):
+            raise SystemDefinitionError(
+                f"checkpoint {path} is refused: its rows (shape {rows.shape}) are not the {len(due)} rows of "
+                f"{len(self.columns)} finite values this run records up to t = {t:.9g} s"
+            )
+        if set(states) != set(self.instances):
+            raise SystemDefinitionError(
+                f"checkpoint {path} is refused: its states are not those of {list(self.instances)}"
+            )
         for name, blob in states.items():
             self.instances[name].restore_state(blob, t)
         recorder.restore(rows)
@@ -389,6 +430,17 @@ class CoSimulation:
                 instance.close()
             except Exception as exc:  # noqa: BLE001
                 log.warning("closing %s failed: %s", instance.name, exc)
+
+
+def _canonical(value: Any) -> Any:
+    """A parameter value as a checkpoint records it: numbers (and text that is one) as floats' repr, so
+    ``--set m_h=80`` and an SSV's 80.0 bind the same; anything else as its text."""
+    if isinstance(value, (bool, np.bool_)):
+        return repr(bool(value))
+    try:
+        return repr(float(value))
+    except (TypeError, ValueError, OverflowError):
+        return str(value)
 
 
 def _needs_execution_tool(instance: FmuInstance) -> bool:

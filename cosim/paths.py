@@ -7,6 +7,8 @@ exporter's knowledge (:mod:`fmu_export.paths`), not the master's.
 
 from __future__ import annotations
 
+import os
+import stat
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -31,3 +33,28 @@ def require_fmus(
         if not path.is_file():
             raise error(f"{path} is missing: run 'fdsc build' first")
     return paths
+
+
+def user_cache_dir() -> Path:
+    """fdsc's per-user cache folder: ``$XDG_CACHE_HOME/fdsc`` (an absolute XDG_CACHE_HOME), else
+    ``~/.cache/fdsc``. Never the working directory."""
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    root = Path(base) if base and Path(base).is_absolute() else Path.home() / ".cache"
+    return root / "fdsc"
+
+
+def private_folder_problem(folder: Path) -> str | None:
+    """``folder`` created 0700 when missing; why it is not private (None: it is): a link or not a folder,
+    owned by another user, writable by group or others."""
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        info = folder.lstat()
+    except OSError as exc:
+        return f"it cannot be created: {exc}"
+    if stat.S_ISLNK(info.st_mode) or not stat.S_ISDIR(info.st_mode):
+        return "it is not a folder (a link?)"
+    if hasattr(os, "geteuid") and info.st_uid != os.geteuid():
+        return f"it is owned by user {info.st_uid}, not by this user"
+    if info.st_mode & 0o022:
+        return f"it is writable by others (mode {stat.S_IMODE(info.st_mode):o})"
+    return None

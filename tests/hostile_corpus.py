@@ -229,6 +229,59 @@ def _relative_folder(folder: Path, ssp: Path) -> list[str]:
     return ["run", "unpacked", "-o", "out.csv", "--stop-time", "0.01", "--quiet"]
 
 
+def _checkpointed(folder: Path, ssp: Path) -> Path:
+    """``in.ssp`` and ``ck.npz``: the checkpoint at 0.25 s of a run to 0.5 s (files of the attack)."""
+    import sys
+
+    _copy(folder, ssp)
+    subprocess.run(
+        [sys.executable, "-m", "fdsc", "run", "in.ssp", "-o", "first.csv", "--stop-time", "0.5"]
+        + ["--checkpoint-every", "0.25", "--checkpoint-file", "ck.npz", "--quiet"],
+        cwd=folder,
+        check=True,
+    )
+    return folder / "ck.npz"
+
+
+def _resume(*args: str, edit: Callable[[dict], None] | None = None) -> Callable[[Path, Path], list[str]]:
+    def build(folder: Path, ssp: Path) -> list[str]:
+        import numpy as np
+
+        checkpoint = _checkpointed(folder, ssp)
+        if edit is not None:
+            with np.load(checkpoint) as data:
+                arrays = {name: np.array(data[name]) for name in data.files}
+            edit(arrays)
+            np.savez(folder / "edited.npz", **arrays)
+            (folder / "edited.npz").replace(checkpoint)
+        return ["run", "in.ssp", "-o", "out.csv", "--resume", "ck.npz", "--quiet", *args]
+
+    return build
+
+
+def _nan_rows(arrays: dict) -> None:
+    arrays["rows"][:] = float("nan")
+
+
+def _step_index(arrays: dict) -> None:
+    import json
+
+    import numpy as np
+
+    header = json.loads(bytes(arrays["header"]).decode())
+    header["step_index"] = 100
+    arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+
+
+def _state(arrays: dict) -> None:
+    name = next(n for n in arrays if n.startswith("state_"))
+    arrays[name][len(arrays[name]) // 2] ^= 0xFF
+
+
+def _unsigned(arrays: dict) -> None:
+    del arrays["signature"]
+
+
 ONE_RUN = ("-o", "out.csv", "--stop-time", "0.01", "--quiet")
 
 ATTACKS: list[Attack] = [
@@ -338,6 +391,57 @@ ATTACKS: list[Attack] = [
         "values",
         _run_args("--record", "nothing.*", *ONE_RUN),
         r"--record 'nothing\.\*' matches no output",
+    ),
+    # 5. a checkpoint resumes only its own run
+    Attack(
+        "resume with another --set",
+        "resume",
+        _resume("--stop-time", "1", "--set", "plant.m_h=81"),
+        r"does not match this run: its parameters differ \(1\): plant\.m_h",
+    ),
+    Attack(
+        "resume with a stop time before the checkpoint",
+        "resume",
+        _resume("--stop-time", "0.2"),
+        r"ck\.npz is at t = 0\.25 s, after this run's stop time 0\.2 s",
+    ),
+    Attack(
+        "resume with another coupling",
+        "resume",
+        _resume("--stop-time", "1", "--coupling", "jacobi"),
+        r"its coupling is 'gauss-seidel', the run's is 'jacobi'",
+    ),
+    Attack(
+        "checkpoint rows set to NaN",
+        "resume",
+        _resume("--stop-time", "1", edit=_nan_rows),
+        r"signature does not match",
+    ),
+    Attack(
+        "checkpoint step index edited",
+        "resume",
+        _resume("--stop-time", "1", edit=_step_index),
+        r"signature does not match",
+    ),
+    Attack(
+        "checkpoint state edited",
+        "resume",
+        _resume("--stop-time", "1", edit=_state),
+        r"signature does not match",
+    ),
+    Attack(
+        "checkpoint signature removed",
+        "resume",
+        _resume("--stop-time", "1", edit=_unsigned),
+        r"signature does not match",
+    ),
+    Attack(
+        "-o the checkpoint resumed",
+        "outputs",
+        lambda f, s: (
+            _resume("--stop-time", "1")(f, s)[:2] + ["-o", "ck.npz", "--resume", "ck.npz", "--stop-time", "1"]
+        ),
+        r"--output ck\.npz is the run's checkpoint resumed",
     ),
     # 6. outputs never destroy inputs
     Attack(

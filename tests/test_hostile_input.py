@@ -88,5 +88,5 @@ def test_sigterm_removes_the_temporary_folders(built, tmp_path) -> None:
 
 def test_the_corpus_covers_every_class() -> None:
     kinds = {attack.kind for attack in ATTACKS}
-    assert kinds == {"code", "resources", "one line", "values", "outputs"}
+    assert kinds == {"code", "resources", "one line", "values", "resume", "outputs"}
     assert len({attack.name for attack in ATTACKS}) == len(ATTACKS)

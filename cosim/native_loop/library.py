@@ -29,6 +29,7 @@ from pathlib import Path
 import fmpy
 
 from ..errors import FdscError
+from ..paths import private_folder_problem, user_cache_dir
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "fdsc_loop.c"
@@ -147,28 +148,14 @@ def library_name() -> str:
 
 
 def cache_dir() -> Path:
-    """The per-user cache folder of fdsc: ``$XDG_CACHE_HOME/fdsc`` (an absolute XDG_CACHE_HOME), else
-    ``~/.cache/fdsc``."""
-    base = os.environ.get("XDG_CACHE_HOME", "")
-    root = Path(base) if base and Path(base).is_absolute() else Path.home() / ".cache"
-    return root / "fdsc"
+    """The per-user cache folder of fdsc (:func:`cosim.paths.user_cache_dir`)."""
+    return user_cache_dir()
 
 
 def _private_folder(folder: Path) -> Path:
     """``folder`` created 0700 when missing; refused (:class:`LoopBuildError`) when it is a link, not a
     folder, owned by another user, or writable by group or others."""
-    try:
-        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
-        info = folder.lstat()
-    except OSError as exc:
-        raise LoopBuildError(f"cannot create the library cache {folder}: {exc}") from None
-    problem = None
-    if stat.S_ISLNK(info.st_mode) or not stat.S_ISDIR(info.st_mode):
-        problem = "it is not a folder (a link?)"
-    elif hasattr(os, "geteuid") and info.st_uid != os.geteuid():
-        problem = f"it is owned by user {info.st_uid}, not by this user"
-    elif info.st_mode & 0o022:
-        problem = f"it is writable by others (mode {stat.S_IMODE(info.st_mode):o})"
+    problem = private_folder_problem(folder)
     if problem:
         raise LoopBuildError(f"refusing the library cache {folder}: {problem}")
     return folder
