@@ -1,7 +1,7 @@
 """The master's generic file conventions: the working build folder, the SSD's name, the FMUs-exist check.
 
-``build/`` is relative to the working directory, so a run finds (and the compiled loop caches its library
-in) ``./build/`` wherever it runs. What the project's build writes there (which FMUs, which SSPs) is the
+``build/`` is relative to the working directory, so a run finds ``./build/`` wherever it runs; nothing is
+loaded from there (the compiled loop lives in the per-user cache, :func:`user_cache_dir`). What the project's build writes there (which FMUs, which SSPs) is the
 exporter's knowledge (:mod:`fmu_export.paths`), not the master's.
 """
 

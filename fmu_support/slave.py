@@ -43,6 +43,12 @@ TIME_TOLERANCE = 1e-9
 """Relative mismatch allowed between the master's communication point and the FMU's own time [-]."""
 
 
+MAX_COMMUNICATION_STEP = 10.0
+"""The largest communication step every fdsc FMU accepts [s] (fdsc_instance.c's FDSC_MAX_STEP): a larger
+one fails like a refused step (the state kept, the same message as the C layer), so that no doStep works
+unbounded (VehicleManoeuvre took 29 s
+for doStep(0, 1e4))."""
+
 class _Unit:
     """Mixin writing ``unit`` (and ``declaredType``-free attributes) onto the type element of a variable."""
 
@@ -284,6 +290,11 @@ class FdscSlave(Fmi2Slave):
         inputs_changed = self._inputs_changed
         snapshot = self.step_snapshot()
         try:
+            if step_size > MAX_COMMUNICATION_STEP:
+                raise ValueError(
+                    f"communication step size must be at most {MAX_COMMUNICATION_STEP!r} s (the largest this "
+                    "FMU accepts, so that a step returns within a second)"
+                )
             self.step_model(current_time, step_size)
         except Exception as exc:  # noqa: BLE001
             # a refused step leaves the FMU as it was: outputs, and the model's state (the core may have
@@ -385,6 +396,11 @@ class FdscSlave(Fmi2Slave):
                 self._invalid[vr] = (
                     f"{name} = {value!r} {unit or ''} refused: the value must be finite".replace("  ", " ")
                 )
+                self._error(self._invalid[vr])
+                continue
+            if kind == "Integer" and not -(2**31) <= value <= 2**31 - 1:
+                # pythonfmu hands over a C int, so only a Python host calling the slave directly gets here
+                self._invalid[vr] = f"{name} = {value!r} refused: outside the FMI Integer range (32 bits)"
                 self._error(self._invalid[vr])
                 continue
             self._invalid.pop(vr, None)

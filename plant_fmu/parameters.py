@@ -157,6 +157,12 @@ _NON_NEGATIVE = (
 )
 
 
+MAX_MAGNITUDE = 1e12
+"""Largest magnitude of a mass or inertia (:data:`BOUNDED`): beyond it the dynamics overflow (m_h = 1e308
+gave legs = nan), so the parameter is refused by name instead (platform.c has the same bound and message)."""
+BOUNDED = ("m_p", "m_2", "m_dc", "I_px", "I_py", "I_pz", "I_gamma0", "m_h", "I_hx", "I_hy", "I_hz")
+
+
 def validate_parameters(p: PlatformParameters) -> None:
     """Raise ``ValueError`` naming the first non-finite or non-physical field of ``p`` and its value."""
     for f in fields(p):
@@ -165,6 +171,8 @@ def validate_parameters(p: PlatformParameters) -> None:
             raise ValueError(f"{f.name} must be a number, got {value!r}")
         if not math.isfinite(value):
             raise ValueError(f"{f.name} must be finite, got {value!r}")
+        if f.name in BOUNDED and abs(value) > MAX_MAGNITUDE:
+            raise ValueError(f"{f.name} must be at most 1e+12 in magnitude, got {value!r}")
     for name in _POSITIVE:
         if getattr(p, name) <= 0.0:
             raise ValueError(f"{name} must be > 0 {UNITS[name]}, got {getattr(p, name)!r}")

@@ -45,6 +45,8 @@ class Attack:
     seconds: float = 20.0
     outputs: tuple[str, ...] = ()
     """Files the attack may leave in its folder (besides its inputs)."""
+    rows_line: bool = False
+    """A failed run: the error line is followed by the line saying where the rows computed so far are."""
     report: bool = False
     """The answer is a report on stdout (``fdsc validate``: exit code 1, the problem listed), not an error."""
 
@@ -340,7 +342,26 @@ ATTACKS: list[Attack] = [
         r"is a device",
         seconds=10,
     ),
+    Attack(
+        "FIFO as the sweep's run list",
+        "resources",
+        lambda f, s: (
+            (__import__("os").mkfifo(f / "runs.csv"), _copy(f, s))
+            and ["sweep", "--runs", "runs.csv", "--ssp", "in.ssp", "--serial", "-o", "sweep.csv", "--quiet"]
+        ),
+        r"run list runs\.csv is not a regular file",
+        seconds=10,
+    ),
     # 3. one line for every failure
+    Attack(
+        "binary sweep run list",
+        "one line",
+        lambda f, s: (
+            ((f / "runs.csv").write_bytes(b"plant.m_h\n\x00\xff"), _copy(f, s))
+            and ["sweep", "--runs", "runs.csv", "--ssp", "in.ssp", "--serial", "-o", "sweep.csv", "--quiet"]
+        ),
+        r"run list runs\.csv is binary",
+    ),
     Attack("corrupt deflate stream", "one line", _corrupt_deflate, r"attack\.ssp"),
     Attack(
         "--stop-time 1e300",
@@ -391,6 +412,24 @@ ATTACKS: list[Attack] = [
         "values",
         _run_args("--record", "nothing.*", *ONE_RUN),
         r"--record 'nothing\.\*' matches no output",
+    ),
+    Attack(
+        "a parameter that overflows the model",
+        "values",
+        _run_args("--set", "plant.m_h=1e308", *ONE_RUN),
+        r"m_h must be at most 1e\+12 in magnitude, got 1e\+308",
+        rows_line=True,
+        outputs=("out.csv", "out.csv.json"),
+    ),
+    # 7. FMUs bound their work
+    Attack(
+        "a communication step of 20 s",
+        "work",
+        _run_args("-o", "out.csv", "--step", "20", "--stop-time", "20", "--quiet"),
+        r"communication step size must be at most 10\.0 s",
+        seconds=10,
+        rows_line=True,
+        outputs=("out.csv", "out.csv.json"),
     ),
     # 5. a checkpoint resumes only its own run
     Attack(

@@ -54,6 +54,11 @@ def test_the_attack_is_refused_with_one_line(built, tmp_path, attack: Attack) ->
     elif attack.code == 2:
         assert re.search(attack.message, lines[-1]), lines
     else:
+        if attack.rows_line:
+            assert lines[1:] and re.match(
+                r"fdsc run: the \d+ rows computed before the failure are in", lines[-1]
+            )
+            lines = lines[:-1]
         assert len(lines) == 1, lines
         assert re.match(rf"fdsc \w+: error: .*{attack.message}", lines[0]), lines[0]
     assert elapsed < attack.seconds
@@ -88,5 +93,28 @@ def test_sigterm_removes_the_temporary_folders(built, tmp_path) -> None:
 
 def test_the_corpus_covers_every_class() -> None:
     kinds = {attack.kind for attack in ATTACKS}
-    assert kinds == {"code", "resources", "one line", "values", "resume", "outputs"}
+    assert kinds == {"code", "resources", "one line", "values", "resume", "outputs", "work"}
     assert len({attack.name for attack in ATTACKS}) == len(ATTACKS)
+
+
+@pytest.mark.parametrize("folder", ["fmus", "fmus-native", "fmus-fmi3"])
+def test_a_huge_communication_step_is_refused_within_a_second(built, folder) -> None:
+    """VehicleManoeuvre's doStep(0, 1e4) took 29 s and 1e6 did not return: every flavour refuses a step
+    above 10 s at once, with the same message."""
+    from cosim.instance import open_instance
+    from cosim.master import MasterError
+
+    instance = open_instance(built / folder / "VehicleManoeuvre.fmu", "vehicle")
+    try:
+        instance.begin(0.0)
+        instance.enter_initialization(0.0, None)
+        instance.exit_initialization(0.0)
+        for step in (1e4, 1e6):
+            start = time.monotonic()
+            with pytest.raises(
+                MasterError, match=r"s failed: communication step size must be at most 10\.0 s \(the largest"
+            ):
+                instance.do_step(0.0, step)
+            assert time.monotonic() - start < 1.0
+    finally:
+        instance.close()

@@ -30,6 +30,32 @@ from ..system import System, is_name, split_name
 log = logging.getLogger(__name__)
 
 
+MAX_RUN_LIST_BYTES = 64 << 20
+"""Largest run list (CSV or YAML) read [bytes]."""
+
+
+def _check_run_list(path: Path) -> None:
+    import stat
+
+    try:
+        info = path.stat()
+    except OSError:
+        raise SweepError(f"run list {path} does not exist") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise SweepError(f"run list {path} is not a regular file (a folder, device or FIFO)")
+    if info.st_size > MAX_RUN_LIST_BYTES:
+        raise SweepError(
+            f"run list {path} is {info.st_size} bytes, more than the limit of {MAX_RUN_LIST_BYTES}"
+        )
+    data = path.read_bytes()
+    if b"\0" in data:
+        raise SweepError(f"run list {path} is binary (a NUL byte), not CSV or YAML text")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SweepError(f"run list {path} is not UTF-8 text (byte {exc.start})") from None
+
+
 class SweepMetrics(Protocol):
     """What a sweep records and computes per run (the paper's: :data:`fdsc_apps.paper.SWEEP_METRICS`).
 
@@ -181,7 +207,10 @@ class Sweep:
 
     @classmethod
     def from_file(cls, path: Path | str) -> Sweep:
-        """:meth:`from_yaml` for ``.yaml``/``.yml``, :meth:`from_csv` otherwise."""
+        """:meth:`from_yaml` for ``.yaml``/``.yml``, :meth:`from_csv` otherwise; a run list that is not a
+        regular UTF-8 text file of at most :data:`MAX_RUN_LIST_BYTES` is refused first (a FIFO or a device
+        without opening it)."""
+        _check_run_list(Path(path))
         suffix = Path(path).suffix.lower()
         return cls.from_yaml(path) if suffix in (".yaml", ".yml") else cls.from_csv(path)
 

@@ -24,6 +24,9 @@
 #ifndef FDSC_REAL_NAME
 #define FDSC_REAL_NAME "Real"
 #endif
+#define FDSC_MAX_STEP 10.0
+/* the largest communication step every fdsc FMU accepts [s] (fmu_support/slave.py MAX_COMMUNICATION_STEP) */
+
 #ifndef FDSC_INTEGER_NAME
 #define FDSC_INTEGER_NAME "Integer"
 #endif
@@ -429,7 +432,14 @@ FdscStatus fdsc_do_step(FdscInstance *instance, double current_time, double step
     memcpy(instance->saved_values, instance->values, sizeof instance->values);
     inputs_changed = instance->inputs_changed;
     message[0] = '\0';
-    if (fdsc_model_step(instance, instance->model_state, current_time, step_size, message, sizeof message)) {
+    if (step_size > FDSC_MAX_STEP) { /* fails like a refused step: the same path, state and message */
+        snprintf(message, sizeof message,
+                 "communication step size must be at most %s s (the largest this FMU accepts, so that a step "
+                 "returns within a second)",
+                 fdsc_repr(FDSC_MAX_STEP, a));
+    }
+    if (message[0] != '\0' ||
+        fdsc_model_step(instance, instance->model_state, current_time, step_size, message, sizeof message)) {
         memcpy(instance->model_state, instance->saved_model_state, state_size);
         memcpy(instance->values, instance->saved_values, sizeof instance->values);
         instance->inputs_changed = inputs_changed;
