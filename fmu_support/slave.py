@@ -49,6 +49,7 @@ one fails like a refused step (the state kept, the same message as the C layer),
 unbounded (VehicleManoeuvre took 29 s
 for doStep(0, 1e4))."""
 
+
 class _Unit:
     """Mixin writing ``unit`` (and ``declaredType``-free attributes) onto the type element of a variable."""
 
