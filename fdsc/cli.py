@@ -88,6 +88,23 @@ def _check_text_file(path: Path | str, what: str = "results file") -> Path:
     return path
 
 
+PLOT_LIMIT = 1e300
+"""Largest magnitude fdsc plot draws (matplotlib cannot lay out the ticks of an infinite or 1e308 range)."""
+
+
+def _check_plottable(path: Path | str, columns: Sequence[str], rows: Any) -> None:
+    """Refuse, naming the line and column, a value that cannot be drawn: infinite, NaN is kept (a gap)."""
+    import numpy as np
+
+    bad = np.argwhere(np.isinf(rows) | (np.abs(np.nan_to_num(rows)) > PLOT_LIMIT))
+    if len(bad):
+        row, column = (int(i) for i in bad[0])
+        raise CommandError(
+            f"results file {path}, line {row + 2}, column {columns[column]!r}: {float(rows[row, column])!r} cannot be "
+            f"plotted (values must be finite and at most {PLOT_LIMIT:g} in magnitude; {len(bad)} such values)"
+        )
+
+
 def _parse_axis(text: str) -> tuple[str, list[str]]:
     if "=" not in text:
         raise argparse.ArgumentTypeError(f"expected instance.variable=v1,v2,..., got {text!r}")
@@ -260,6 +277,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
     paths = [args.results, *(args.compare or ())]
     results = [read_csv(_check_text_file(p)) for p in paths]
+    for path, result in zip(paths, results):
+        _check_plottable(path, result.columns, result.rows)
     for path, result in zip(paths, results):
         result.metadata.setdefault("label", Path(path).stem)
     if args.columns:

@@ -231,6 +231,9 @@ def _relative_folder(folder: Path, ssp: Path) -> list[str]:
     return ["run", "unpacked", "-o", "out.csv", "--stop-time", "0.01", "--quiet"]
 
 
+ONE_RUN = ("-o", "out.csv", "--stop-time", "0.01", "--quiet")
+
+
 def _checkpointed(folder: Path, ssp: Path) -> Path:
     """``in.ssp`` and ``ck.npz``: the checkpoint at 0.25 s of a run to 0.5 s (files of the attack)."""
     import sys
@@ -283,8 +286,6 @@ def _state(arrays: dict) -> None:
 def _unsigned(arrays: dict) -> None:
     del arrays["signature"]
 
-
-ONE_RUN = ("-o", "out.csv", "--stop-time", "0.01", "--quiet")
 
 ATTACKS: list[Attack] = [
     # 1. only the package's own code runs
@@ -352,6 +353,16 @@ ATTACKS: list[Attack] = [
         r"run list runs\.csv is not a regular file",
         seconds=10,
     ),
+    Attack(
+        "FIFO as a table file",
+        "resources",
+        lambda f, s: (
+            (__import__("os").mkfifo(f / "table.csv"), _copy(f, s))
+            and ["run", "in.ssp", "--set", "reference.table_file=table.csv", *ONE_RUN]
+        ),
+        r"reference\.table_file: 'table\.csv' is not a regular file",
+        seconds=10,
+    ),
     # 3. one line for every failure
     Attack(
         "binary sweep run list",
@@ -385,6 +396,18 @@ ATTACKS: list[Attack] = [
         r"",
         code=0,
         outputs=("out.csv", "out.csv.json"),
+    ),
+    Attack(
+        "CSV with inf in plot",
+        "one line",
+        _plot_file(b"time,a\n0,1\n1,inf\n"),
+        r"results file data\.csv, line 3, column 'a': inf cannot be plotted",
+    ),
+    Attack(
+        "CSV with 1e308 in plot",
+        "one line",
+        _plot_file(b"time,a\n0,1e308\n1,-1e308\n", "plot", "--columns", "a"),
+        r"line 2, column 'a': 1e\+308 cannot be plotted",
     ),
     Attack("binary CSV in plot", "one line", _plot_file(b"time,a\n\x00\x01\x02"), r"is binary \(a NUL byte"),
     Attack(
