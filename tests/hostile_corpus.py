@@ -131,6 +131,17 @@ def _traversal_validate(folder: Path, ssp: Path) -> list[str]:
     return ["validate", "attack.ssp"]
 
 
+def _planted_loop(folder: Path, ssp: Path) -> list[str]:
+    """A library with the compiled loop's name in ./build/native-loop/ of the working folder."""
+    from cosim.native_loop.library import LIBRARY_FOLDER, library_name
+
+    planted = folder / "build" / LIBRARY_FOLDER
+    planted.mkdir(parents=True)
+    (planted / library_name()).write_bytes(evil_library(folder))
+    _copy(folder, ssp)
+    return ["run", "in.ssp", "-o", "out.csv", "--stop-time", "0.01", "--quiet"]
+
+
 def _binary(content: Callable[[Path, Path], bytes]) -> Callable[[Path, Path], list[str]]:
     def build(folder: Path, ssp: Path) -> list[str]:
         edit_plant(folder, ssp, {PLANT_BINARY: content(folder, ssp)})
@@ -328,6 +339,14 @@ ATTACKS: list[Attack] = [
         "code",
         _binary(lambda f, s: evil_library(f)),
         r"it does not export the FMI functions fmi2GetVersion",
+    ),
+    Attack(
+        "a library planted as ./build/native-loop/",
+        "code",
+        _planted_loop,
+        r"",
+        code=0,
+        outputs=("out.csv", "out.csv.json"),
     ),
     # 2. bounded resources
     Attack(

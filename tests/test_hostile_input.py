@@ -118,3 +118,47 @@ def test_a_huge_communication_step_is_refused_within_a_second(built, folder) -> 
             assert time.monotonic() - start < 1.0
     finally:
         instance.close()
+
+
+def test_the_loop_cache_refuses_a_folder_others_can_write(tmp_path, monkeypatch) -> None:
+    from cosim.native_loop import library
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(library, "BUILD_DIR", None)
+    (tmp_path / "fdsc").mkdir(mode=0o700)
+    (tmp_path / "fdsc").chmod(0o777)
+    with pytest.raises(
+        library.LoopBuildError, match=r"refusing the library cache .*fdsc: it is writable by others"
+    ):
+        library.build_library()
+    (tmp_path / "fdsc").chmod(0o700)
+    (tmp_path / "fdsc" / "native-loop").symlink_to(tmp_path)
+    with pytest.raises(library.LoopBuildError, match=r"native-loop: it is not a folder \(a link\?\)"):
+        library.build_library()
+
+
+def test_a_library_whose_digest_differs_is_not_loaded(tmp_path) -> None:
+    from cosim.native_loop import library
+
+    target = tmp_path / "fdsc_loop-x.so"
+    target.write_bytes(b"\x7fELF planted")
+    assert not library.verified(target)
+    (tmp_path / "fdsc_loop-x.so.sha256").write_text("0" * 64 + "\n")
+    assert not library.verified(target)
+    import hashlib
+
+    (tmp_path / "fdsc_loop-x.so.sha256").write_text(hashlib.sha256(target.read_bytes()).hexdigest())
+    assert library.verified(target)
+
+
+def test_debug_still_shows_the_traceback(built, tmp_path) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "fdsc", "--debug", "run", str(built / NATIVE_SSP), "--stop-time", "1e300"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert (
+        done.returncode == 1 and "Traceback" in done.stderr and "more than the limit of 2^53" in done.stderr
+    )
