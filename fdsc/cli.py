@@ -350,6 +350,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if args.output
         else (example_output if args.example or args.robustness else SWEEP_OUTPUT)
     )
+    inputs = [("SSP", Path(args.ssp))] if args.ssp else []
+    if args.runs:
+        inputs.append(("run list", Path(args.runs)))
+    for kind, source in inputs:
+        for what, path in (("--output", output), ("--plot", Path(args.plot) if args.plot else None)):
+            if path is not None and _same_file(path, source):
+                raise CommandError(
+                    f"{what} {path} is the sweep's {kind} {source}: refusing to overwrite an input"
+                )
     # a failed run's error text goes into the table: no log lines for it too
     quiet_logs = [logging.getLogger(name) for name in ("cosim.master", "cosim.fmu")]
     levels = [logger.level for logger in quiet_logs]

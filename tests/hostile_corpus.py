@@ -541,6 +541,28 @@ ATTACKS: list[Attack] = [
         "-o a hard link of the SSP", "outputs", _hard_link_output, r"--output alias\.csv is the run's SSP"
     ),
     Attack(
+        "sweep -o its run list",
+        "outputs",
+        lambda f, s: (
+            ((f / "runs.csv").write_text("plant.m_h\n80\n"), _copy(f, s))
+            and ["sweep", "--runs", "runs.csv", "--ssp", "in.ssp", "--serial", "-o", "runs.csv", "--quiet"]
+        ),
+        r"--output runs\.csv is the sweep's run list runs\.csv",
+    ),
+    Attack(
+        "validate an FMU with a truncated binary",
+        "code",
+        lambda f, s: (
+            (
+                (f / "plant.fmu").write_bytes(zipfile.ZipFile(s).read(PLANT)),
+                rezip(f / "plant.fmu", f / "attack.fmu", {PLANT_BINARY: _truncated(f, s)}),
+            )
+            and ["validate", "attack.fmu"]
+        ),
+        r"binaries/linux64/Platform4DOF\.so is refused: it is truncated",
+        report=True,
+    ),
+    Attack(
         "-o /dev/null",
         "outputs",
         _run_args("-o", "/dev/null", "--stop-time", "0.01", "--quiet"),
