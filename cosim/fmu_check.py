@@ -14,10 +14,13 @@ from __future__ import annotations
 
 import platform
 import re
+import stat
 import struct
 import sys
 import zipfile
 from pathlib import Path
+
+import fmpy
 
 from .errors import SystemDefinitionError
 
@@ -104,8 +107,6 @@ def check_model_identifier(name: object, where: str) -> str:
 def binary_member(fmi_version: str, model_identifier: str) -> str:
     """The archive member of this platform's binary (FMI 2.0: ``binaries/linux64/``, FMI 3.0:
     ``binaries/x86_64-linux/``)."""
-    import fmpy
-
     folder = fmpy.platform_tuple if fmi_version.startswith("3") else fmpy.platform
     return f"binaries/{folder}/{model_identifier}{fmpy.sharedLibraryExtension}"
 
@@ -206,8 +207,6 @@ def check_binary_file(path: Path | str, fmi_version: str, where: str) -> None:
         info = path.lstat()
     except OSError:
         raise BinaryError(f"{where}: no binary {path.name} for this platform in the FMU") from None
-    import stat
-
     if not stat.S_ISREG(info.st_mode):
         raise BinaryError(f"{where}: binary {path.name} is not a regular file")
     if info.st_size > MAX_BINARY_BYTES:

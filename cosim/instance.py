@@ -17,6 +17,7 @@ import ctypes
 import logging
 import os
 import shutil
+import stat
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -63,8 +64,6 @@ _DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
 def _refuse_special_file(full: str, value: str) -> None:
     """A file parameter (``*_file``) naming a FIFO, a device or a socket is refused before the FMU opens it
     (it would block on a FIFO or read /dev/zero until memory runs out); a missing file is the FMU's to report."""
-    import stat
-
     try:
         mode = os.stat(value).st_mode
     except (OSError, ValueError):

@@ -17,6 +17,7 @@ import hashlib
 import itertools
 import json
 import logging
+import stat
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,8 +36,6 @@ MAX_RUN_LIST_BYTES = 64 << 20
 
 
 def _check_run_list(path: Path) -> None:
-    import stat
-
     try:
         info = path.stat()
     except OSError:
