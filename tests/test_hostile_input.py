@@ -97,27 +97,37 @@ def test_the_corpus_covers_every_class() -> None:
     assert len({attack.name for attack in ATTACKS}) == len(ATTACKS)
 
 
-@pytest.mark.parametrize("folder", ["fmus", "fmus-native", "fmus-fmi3"])
-def test_a_huge_communication_step_is_refused_within_a_second(built, folder) -> None:
+@pytest.mark.parametrize("fmu", ["VehicleManoeuvre", "Platform4DOF", "FuzzyDSCController", "MotionCueing"])
+def test_a_huge_communication_step_is_refused_within_a_second(built, fmu) -> None:
     """VehicleManoeuvre's doStep(0, 1e4) took 29 s and 1e6 did not return: every flavour refuses a step
-    above 10 s at once, with the same message."""
+    above 10 s at once, with the same status and message (FMI 2.0 and 3.0 apart from the call's name)."""
     from cosim.instance import open_instance
     from cosim.master import MasterError
 
-    instance = open_instance(built / folder / "VehicleManoeuvre.fmu", "vehicle")
-    try:
-        instance.begin(0.0)
-        instance.enter_initialization(0.0, None)
-        instance.exit_initialization(0.0)
-        for step in (1e4, 1e6):
-            start = time.monotonic()
-            with pytest.raises(
-                MasterError, match=r"s failed: communication step size must be at most 10\.0 s \(the largest"
-            ):
-                instance.do_step(0.0, step)
-            assert time.monotonic() - start < 1.0
-    finally:
-        instance.close()
+    messages: dict[float, set[str]] = {}
+    for folder in ("fmus", "fmus-native", "fmus-fmi3"):
+        path = built / folder / f"{fmu}.fmu"
+        if not path.exists():
+            continue
+        instance = open_instance(path, "component")
+        try:
+            instance.begin(0.0)
+            instance.enter_initialization(0.0, None)
+            instance.exit_initialization(0.0)
+            for step in (1e4, 1e6):
+                start = time.monotonic()
+                with pytest.raises(MasterError) as raised:
+                    instance.do_step(0.0, step)
+                assert time.monotonic() - start < 1.0
+                text = str(raised.value).replace("fmi3DoStep", "fmi2DoStep")
+                assert (
+                    f"by {step!r} s failed: communication step size must be at most 10.0 s (the largest"
+                    in text
+                )
+                messages.setdefault(step, set()).add(text)
+        finally:
+            instance.close()
+    assert messages and all(len(texts) == 1 for texts in messages.values()), messages
 
 
 def test_the_loop_cache_refuses_a_folder_others_can_write(tmp_path, monkeypatch) -> None:
