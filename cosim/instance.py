@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
-import os
 import shutil
-import stat
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -59,17 +57,6 @@ NOT_INSTANTIATED, INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED, FAILED = (
 fmi2Error or fmi3Error makes the instance failed: only a reset or fmi2FreeInstance may follow)."""
 _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 _DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.int32}
-
-
-def _refuse_special_file(full: str, value: str) -> None:
-    """A file parameter (``*_file``) naming a FIFO, a device or a socket is refused before the FMU opens it
-    (it would block on a FIFO or read /dev/zero until memory runs out); a missing file is the FMU's to report."""
-    try:
-        mode = os.stat(value).st_mode
-    except (OSError, ValueError):
-        return
-    if not stat.S_ISREG(mode):
-        raise SystemDefinitionError(f"{full}: {value!r} is not a regular file (a folder, device or FIFO)")
 
 
 class Port:
@@ -310,8 +297,6 @@ class FmuInstance:
             if problem is not None:
                 raise SystemDefinitionError(problem)
             converted = convert_value(value, variable.type, full)
-            if variable.type == "String" and name.endswith("_file") and converted:
-                _refuse_special_file(full, converted)
             vr = variable.value_reference
             self.call(
                 f"{self.prefix}Set{variable.fmi_type or variable.type}({name})",

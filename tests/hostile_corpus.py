@@ -377,10 +377,20 @@ ATTACKS: list[Attack] = [
         "resources",
         lambda f, s: (
             (__import__("os").mkfifo(f / "table.csv"), _copy(f, s))
-            and ["run", "in.ssp", "--set", "reference.table_file=table.csv", *ONE_RUN]
+            and [
+                "run",
+                "in.ssp",
+                "--set",
+                "reference.profile=2",
+                "--set",
+                "reference.table_file=table.csv",
+                *ONE_RUN,
+            ]
         ),
-        r"reference\.table_file: 'table\.csv' is not a regular file",
+        r"reference table 'table\.csv': is not a regular file \(a directory, FIFO, socket or device\); refused",
         seconds=10,
+        rows_line=True,
+        outputs=("out.csv", "out.csv.json"),
     ),
     # 3. one line for every failure
     Attack(
