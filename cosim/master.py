@@ -23,7 +23,9 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-from .checkpoints import read_checkpoint, write_checkpoint
+import numpy as np
+
+from .checkpoints import file_digest, read_checkpoint, write_checkpoint
 from .couplings import COUPLINGS, Coupling
 from .errors import AlgebraicLoopError, MasterError, OptionsError, SystemDefinitionError
 from .fmu_info import convert_value
@@ -56,6 +58,13 @@ log = logging.getLogger(__name__)
 
 PROGRESS_EVERY = 100
 """Communication steps between two updates of the progress bar."""
+
+
+MAX_STEPS = 2**53
+"""Most communication steps of one run: beyond 2^53 the step index (a double in the loop) is not exact."""
+RESOLVABLE_STEPS = 1 << 20
+"""The step must be at least this many times the spacing of doubles at the largest time of the run, so that
+``start + k * step`` advances by (nearly) one step each time (a 1 ms step at t = 1e16 s does not)."""
 
 
 @dataclass
@@ -104,6 +113,18 @@ class RunOptions:
             if self.checkpoint_file is None and self.output is None:
                 raise OptionsError("checkpoint_every needs checkpoint_file or output to name the checkpoint")
         steps = (self.stop_time - self.start_time) / self.step
+        if not math.isfinite(steps) or steps > MAX_STEPS:
+            raise OptionsError(
+                f"({self.stop_time!r} - {self.start_time!r}) s / step {self.step!r} s is {steps:.6g} steps, "
+                f"more than the limit of 2^53 = {MAX_STEPS} (the step index is no longer exact)"
+            )
+        horizon = max(abs(self.start_time), abs(self.stop_time))
+        if self.step < RESOLVABLE_STEPS * math.ulp(horizon) or self.step < sys.float_info.min:
+            raise OptionsError(
+                f"step {self.step!r} s cannot be represented at t = {horizon!r} s: the time resolution there "
+                f"is {math.ulp(horizon):.3g} s, and the step must be at least {RESOLVABLE_STEPS} times it "
+                f"(and a normal number, >= {sys.float_info.min:.3g})"
+            )
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise OptionsError(
                 f"stop_time - start_time = {self.stop_time - self.start_time!r} s is not a whole "
@@ -146,6 +167,8 @@ class CoSimulation:
         self.options = options
         self.reuse = reuse
         self.instances: dict[str, FmuInstance] = {}
+        self._fmu_digests: dict[str, str] | None = None
+        self._parameters: dict[str, Any] = {}
         try:
             for name, component in system.components.items():
                 self.instances[name] = open_instance(component.fmu, name)
@@ -183,6 +206,11 @@ class CoSimulation:
             if owner not in self.instances:
                 raise SystemDefinitionError(f"unknown component {owner!r} in {key!r}")
             extra.setdefault(owner, {})[variable] = value
+        self._parameters = {
+            f"{name}.{variable}": _canonical(value)
+            for name in self.order
+            for variable, value in {**self.system.components[name].parameters, **extra.get(name, {})}.items()
+        }
         for name in self.order:
             instance = self.instances[name]
             instance.begin(options.start_time)
@@ -335,11 +363,21 @@ class CoSimulation:
         return out.with_name(out.name + ".checkpoint.npz")
 
     def _checkpoint_header(self) -> dict[str, Any]:
+        """What binds a checkpoint to its run (compared entry by entry at resume, in this order)."""
+        if self._fmu_digests is None:
+            self._fmu_digests = {
+                name: file_digest(self.system.components[name].fmu) for name in self.system.components
+            }
         return {
             "columns": self.columns,
             "step": self.options.step,
             "start_time": self.options.start_time,
             "coupling": self.options.coupling,
+            "record_every": self.options.record_every,
+            "system": self.system.name,
+            "fmus": self._fmu_digests,
+            "connections": [[c.source, c.target, c.factor, c.offset] for c in self.system.connections],
+            "parameters": self._parameters,
         }
 
     def _checkpoint(self, k: int, recorder: Recorder) -> None:
@@ -352,8 +390,30 @@ class CoSimulation:
         """Restore the FMU states and rows of a checkpoint; return its step index."""
         expected = {**self._checkpoint_header(), "instances": list(self.instances)}
         header, rows, states = read_checkpoint(path, expected)
-        k = int(header["step_index"])
-        t = self.options.start_time + k * self.options.step
+        k = header.get("step_index")
+        options = self.options
+        if not isinstance(k, int) or isinstance(k, bool) or k < 0:
+            raise SystemDefinitionError(f"checkpoint {path} is refused: its step index {k!r} is not a step")
+        t = options.start_time + k * options.step
+        if k > options.n_steps:
+            raise SystemDefinitionError(
+                f"checkpoint {path} is at t = {t:.9g} s, after this run's stop time {options.stop_time!r} s"
+            )
+        due = [i for i in range(k + 1) if recorder.due[i]]
+        times = options.start_time + np.asarray(due, dtype=float) * options.step
+        if (
+            rows.shape != (len(due), len(self.columns))
+            or not np.all(np.isfinite(rows))
+            or not np.allclose(rows[:, 0], times, rtol=1e-12, atol=1e-9 * options.step)
+        ):
+            raise SystemDefinitionError(
+                f"checkpoint {path} is refused: its rows (shape {rows.shape}) are not the {len(due)} rows of "
+                f"{len(self.columns)} finite values this run records up to t = {t:.9g} s"
+            )
+        if set(states) != set(self.instances):
+            raise SystemDefinitionError(
+                f"checkpoint {path} is refused: its states are not those of {list(self.instances)}"
+            )
         for name, blob in states.items():
             self.instances[name].restore_state(blob, t)
         recorder.restore(rows)
@@ -379,6 +439,17 @@ class CoSimulation:
                 instance.close()
             except Exception as exc:  # noqa: BLE001
                 log.warning("closing %s failed: %s", instance.name, exc)
+
+
+def _canonical(value: Any) -> Any:
+    """A parameter value as a checkpoint records it: numbers (and text that is one) as floats' repr, so
+    ``--set m_h=80`` and an SSV's 80.0 bind the same; anything else as its text."""
+    if isinstance(value, (bool, np.bool_)):
+        return repr(bool(value))
+    try:
+        return repr(float(value))
+    except (TypeError, ValueError, OverflowError):
+        return str(value)
 
 
 def _needs_execution_tool(instance: FmuInstance) -> bool:
