@@ -33,6 +33,7 @@ from pathlib import Path
 
 import fmpy
 import numpy as np
+from fmpy.cross_check import validate_result
 
 from cosim.master import System, simulate
 from fmu_export.native_build import HOST_PLATFORM, PLATFORMS, Platform, build_native_fmus, missing_reason
@@ -327,7 +328,6 @@ def _structured_rows(rows: np.ndarray, names: list[str]) -> np.ndarray:
 
 
 def _verdict(result: np.ndarray, reference: np.ndarray) -> str | None:
-    from fmpy.cross_check import validate_result
 
     return validate_result(result=result, reference=reference, t_start=0.0, t_stop=STOP_TIME)
 

@@ -17,10 +17,21 @@ ROOT = Path(__file__).resolve().parent.parent
 SUPPORT = "fmu_support"
 MASTER, EXPORTER, APPLICATIONS, COMMAND_LINE = "cosim", "fmu_export", "fdsc_apps", "fdsc"
 PACKAGES = (*FMU_PACKAGES, SUPPORT, MASTER, EXPORTER, APPLICATIONS, COMMAND_LINE)
-LAZY_ALLOWED = {"matplotlib", "mpl_toolkits", "fdsc_apps.plots", "tqdm", "dask", "pyarrow", "yaml"}
+LAZY_ALLOWED = {
+    "matplotlib",
+    "mpl_toolkits",
+    "fdsc_apps.plots",
+    "tqdm",
+    "dask",
+    "pyarrow",
+    "yaml",
+    "libcosimpy",
+    "ecospy",
+}
 """What the library packages may import inside a function (project modules by name, others by top-level
 package): optional or heavy modules that only one command needs (fdsc_apps.plots is matplotlib;
-mpl_toolkits is its 3D toolkit)."""
+mpl_toolkits is its 3D toolkit; libcosimpy and ecospy are the other tools ``fdsc crosscheck`` imports, when
+they are installed)."""
 MAY_IMPORT = {
     SUPPORT: set(),
     **{package: {SUPPORT} for package in FMU_PACKAGES},

@@ -21,8 +21,9 @@ from fmu_export.recipes import FMU_PACKAGES, RECIPES
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = (*FMU_PACKAGES, "fmu_support", "cosim", "fmu_export", "fdsc_apps", "fdsc")
-OPTIONAL = {"dask": "sweep", "yaml": None, "pyarrow": None}
-"""Imports allowed outside the runtime dependencies: in an extra, or in nothing (the message says so)."""
+OPTIONAL = {"dask": "sweep", "yaml": None, "pyarrow": None, "libcosimpy": None, "ecospy": None}
+"""Imports allowed outside the runtime dependencies: in an extra, or in nothing (the message says so;
+libcosimpy and ecospy are the other tools fdsc crosscheck uses when they are installed)."""
 
 
 def _requirement_name(requirement: str) -> str:
