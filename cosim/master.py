@@ -15,12 +15,16 @@ from __future__ import annotations
 import gc
 import logging
 import math
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from .checkpoints import read_checkpoint, write_checkpoint
 from .couplings import COUPLINGS, Coupling
@@ -32,6 +36,7 @@ from .native_loop import select_coupling
 from .pacing import RealTimePacer
 from .recorder import Recorder
 from .results import SimulationResult
+from .streaming import ResultsWriter, open_writer
 from .system import Component, Connection, System, split_name
 from .wiring import Wiring
 
@@ -55,6 +60,13 @@ log = logging.getLogger(__name__)
 
 PROGRESS_EVERY = 100
 """Communication steps between two updates of the progress bar."""
+FLUSH_EVERY_S = 0.5
+"""Wall time between two flushes of the rows to the output file (and the disk) [s]."""
+PACED_FLUSH_EVERY_S = 0.1
+"""The same with real-time pacing: short flushes that fit in the slack of a step."""
+KEEP_ROWS_BYTES = 1 << 28
+"""A run with an output keeps its rows in memory for its result up to this size [bytes]; a longer one
+only streams them to the file (its result's ``rows`` are empty: read the file back)."""
 
 
 @dataclass
@@ -194,8 +206,21 @@ class CoSimulation:
         n_steps = options.n_steps
         coupling = self.coupling
         coupling.position = 0
-        recorder = Recorder(self.columns, self._slots, coupling.record_points(n_steps, options.record_every))
+        due = coupling.record_points(n_steps, options.record_every)
+        keep = (
+            options.output is None
+            or options.checkpoint_every is not None
+            or due.count(1) * len(self.columns) * 8 <= KEEP_ROWS_BYTES
+        )
+        recorder = Recorder(self.columns, self._slots, due, keep=keep)
+        writer: ResultsWriter | None = None
+        if options.output is not None:
+            writer = open_writer(Path(options.output), self.columns, self._metadata(parameters))
+            recorder.sinks.append(writer.write)
+        interrupted: BaseException | None = None
+        flush_every = PACED_FLUSH_EVERY_S if options.real_time else FLUSH_EVERY_S
         wall_start = time.perf_counter()
+        last_flush = wall_start
         pacer = RealTimePacer(options.speed, wall_start, options.start_time) if options.real_time else None
         checkpoint_steps = 0
         if options.checkpoint_every is not None:
@@ -218,7 +243,10 @@ class CoSimulation:
             while k < n_steps:
                 if checkpoint_steps and k % checkpoint_steps == 0 and k != resumed_at:
                     self._checkpoint(k, recorder)
-                end = n_steps
+                    self._flush(recorder, writer)
+                if not recorder.space():
+                    recorder.flush()
+                end = min(n_steps, k + recorder.space())  # a step records one row at most
                 if checkpoint_steps:
                     end = min(end, (k // checkpoint_steps + 1) * checkpoint_steps)
                 if bar is not None:
@@ -231,9 +259,18 @@ class CoSimulation:
                     pacer.wait(options.start_time + k * options.step)
                 if bar is not None and k % PROGRESS_EVERY == 0:
                     bar.update(PROGRESS_EVERY)
+                now = time.perf_counter()
+                if now - last_flush >= flush_every:
+                    self._flush(recorder, writer)
+                    last_flush = now
+        except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM through the command line's handler
+            _second_interrupt_stops_at_once()
+            interrupted = exc
         except MasterError as exc:
             error = exc
         except SystemDefinitionError:
+            if writer is not None:  # a mistake found before the first step: no rows, the old output stays
+                writer.discard()
             raise
         except Exception as exc:  # noqa: BLE001 - keep the rows, report one clear error
             t = options.start_time + coupling.position * options.step
@@ -246,12 +283,46 @@ class CoSimulation:
                 self._terminate_all()
             else:
                 self.close()
-        result = self._result(recorder, wall_start, pacer, parameters, error)
-        if options.output is not None:
-            result.write_csv(options.output)
+        t_end = options.start_time + coupling.position * options.step
+        if interrupted is not None:
+            status = f"interrupted at t = {t_end:.9g} s"
+        elif error is not None:
+            t_error = error.time if error.time is not None else t_end
+            status = f"failed at t = {t_error:.9g} s: {str(error).splitlines()[0] if str(error) else error}"
+        else:
+            status = "finished"
+        result = self._finish(writer, recorder, wall_start, pacer, parameters, error, status)
+        if interrupted is not None:
+            interrupted.result = result  # type: ignore[attr-defined]
+            raise interrupted
         if error is not None:
             error.result = result
             raise error
+        return result
+
+    def _flush(self, recorder: Recorder, writer: ResultsWriter | None) -> None:
+        """Hand the buffered rows to the output file and push them to the disk."""
+        recorder.flush()
+        if writer is not None:
+            writer.sync()
+
+    def _finish(
+        self,
+        writer: ResultsWriter | None,
+        recorder: Recorder,
+        wall_start: float,
+        pacer: RealTimePacer | None,
+        parameters: dict[str, Any] | None,
+        error: MasterError | None,
+        status: str,
+    ) -> SimulationResult:
+        """The run's result; with an output, the last rows flushed and the file closed with ``status``."""
+        if writer is not None:
+            recorder.flush()
+        result = self._result(recorder, wall_start, pacer, parameters, error)
+        result.metadata["status"] = status
+        if writer is not None:
+            writer.finish(status, result.metadata, result.statistics)
         return result
 
     def _result(
@@ -272,7 +343,7 @@ class CoSimulation:
             "simulated_time_s": simulated,
             "real_time_factor": simulated / wall if wall > 0 else math.inf,
             "steps": steps,
-            "rows": recorder.count,
+            "rows": recorder.total,
             "compiled": self.coupling.compiled,
             "per_fmu": {
                 name: {"do_step_s": instance.step_time, "get_set_s": instance.io_time}
@@ -281,6 +352,17 @@ class CoSimulation:
         }
         if pacer is not None:
             statistics.update(pacer.statistics())
+        metadata = self._metadata(parameters)
+        if error is not None:
+            metadata["error"] = str(error)
+        rows = recorder.recorded() if recorder.keep else np.empty((0, len(self.columns)))
+        return SimulationResult(self.columns, rows, metadata, statistics)
+
+    def _metadata(self, parameters: dict[str, Any] | None) -> dict[str, Any]:
+        """What the run is: system, options, versions, components (by their place in the SSP), wiring."""
+        options = self.options
+        # an SSP's FMU by its place in the package (its extraction folder is gone after the run)
+        sources = self.system.metadata.get("component_sources", {})
         metadata = {
             "system": self.system.name,
             "coupling": options.coupling,
@@ -291,18 +373,20 @@ class CoSimulation:
             "order": self.order,
             "versions": _versions(),
             "components": {
-                name: {"fmu": str(c.fmu), "parameters": c.parameters, "step_multiple": c.step_multiple}
+                name: {
+                    "fmu": sources.get(name, str(c.fmu)),
+                    "parameters": c.parameters,
+                    "step_multiple": c.step_multiple,
+                }
                 for name, c in self.system.components.items()
             },
             "connections": [[c.source, c.target, c.factor, c.offset] for c in self.system.connections],
             "unconnected_inputs": self.wiring.unconnected_inputs,
-            **self.system.metadata,
+            **{key: value for key, value in self.system.metadata.items() if key != "component_sources"},
         }
         if parameters:
             metadata["overrides"] = dict(parameters)
-        if error is not None:
-            metadata["error"] = str(error)
-        return SimulationResult(self.columns, recorder.recorded().copy(), metadata, statistics)
+        return metadata
 
     def _progress_bar(self, n_steps: int) -> Any:
         show = self.options.progress
@@ -370,6 +454,13 @@ class CoSimulation:
                 instance.close()
             except Exception as exc:  # noqa: BLE001
                 log.warning("closing %s failed: %s", instance.name, exc)
+
+
+def _second_interrupt_stops_at_once() -> None:
+    """After a first SIGINT or SIGTERM, the run writes what it has; a second one ends the process at once."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _needs_execution_tool(instance: FmuInstance) -> bool:

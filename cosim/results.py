@@ -1,4 +1,5 @@
-"""Simulation results: an in-memory table with metadata, written as CSV plus a JSON sidecar, and read back."""
+"""Simulation results: an in-memory table with metadata, written as CSV (or HDF5) plus a JSON sidecar, streamed
+while a run goes (:mod:`cosim.streaming`), and read back (:func:`read_results`)."""
 
 from __future__ import annotations
 
@@ -45,6 +46,23 @@ class SimulationResult:
             out[name] = self.rows[:, i]
         return out
 
+    @property
+    def status(self) -> str:
+        """How the run ended: ``finished``, ``interrupted at t = ...``, ``failed at t = ...: ...``, or
+        ``running`` for a run that never finished (its process crashed or was killed, or it still runs)."""
+        return str(self.metadata.get("status", "finished"))
+
+    @property
+    def finished(self) -> bool:
+        """Whether the run reached its stop time."""
+        return self.status == "finished"
+
+    def write(self, path: Path | str) -> Path:
+        """Write the table in the format of ``path``'s suffix (``.h5``/``.hdf5``: HDF5, else CSV)."""
+        from .streaming import stream_result
+
+        return stream_result(self, Path(path))
+
     def write_csv(self, path: Path | str) -> Path:
         """Write the table as CSV (full double precision: every value as repr() writes it) and the metadata
         to ``<path>.json``.
@@ -60,13 +78,7 @@ class SimulationResult:
             if not write_rows(handle, self.rows):  # the same text in C (cosim.native_loop.text), if built
                 for row in self.rows:
                     writer.writerow([repr(float(v)) for v in row])
-        sidecar = sidecar_path(path)
-        metadata = {
-            key: value for key, value in self.metadata.items() if not getattr(value, "transient", False)
-        }
-        sidecar.write_text(
-            json.dumps({"metadata": metadata, "statistics": self.statistics}, indent=2, default=str)
-        )
+        write_sidecar(path, self.metadata, self.statistics)
         return path
 
 
@@ -76,25 +88,43 @@ def sidecar_path(path: Path | str) -> Path:
     return path.with_name(path.name + ".json")
 
 
+def read_results(path: Path | str) -> SimulationResult:
+    """Read a results file of either format (by its suffix: ``.h5``/``.hdf5`` is HDF5, anything else CSV)."""
+    path = Path(path)
+    if path.suffix.lower() in HDF5_SUFFIXES:
+        from .streaming import read_hdf5
+
+        return read_hdf5(path)
+    return read_csv(path)
+
+
+HDF5_SUFFIXES = (".h5", ".hdf5")
+"""Suffixes of results files written and read as HDF5."""
+
+
 def read_csv(path: Path | str) -> SimulationResult:
-    """Read a results CSV written by :meth:`SimulationResult.write_csv` (the sidecar is optional)."""
+    """Read a results CSV written by :meth:`SimulationResult.write_csv` or streamed by a run (the sidecar is
+    optional). A last line without its line end (a run killed while writing it) is dropped."""
     path = Path(path)
     if not path.exists():
         raise MissingFileError(f"results file {path} does not exist")
     with path.open(newline="") as handle:
-        reader = csv.reader(handle)
+        text = handle.read()
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]  # a torn last line: the run was killed while writing it
+    reader = csv.reader(text.splitlines())
+    try:
+        columns = next(reader)
+    except StopIteration:
+        raise ResultsFileError(f"{path}: the file is empty") from None
+    rows = []
+    for line, row in enumerate(reader, start=2):
+        if len(row) != len(columns):
+            raise ResultsFileError(f"{path}, line {line}: {len(row)} values for {len(columns)} columns")
         try:
-            columns = next(reader)
-        except StopIteration:
-            raise ResultsFileError(f"{path}: the file is empty") from None
-        rows = []
-        for line, row in enumerate(reader, start=2):
-            if len(row) != len(columns):
-                raise ResultsFileError(f"{path}, line {line}: {len(row)} values for {len(columns)} columns")
-            try:
-                rows.append([float(v) for v in row])
-            except ValueError:
-                raise ResultsFileError(f"{path}, line {line}: a value is not a number: {row!r}") from None
+            rows.append([float(v) for v in row])
+        except ValueError:
+            raise ResultsFileError(f"{path}, line {line}: a value is not a number: {row!r}") from None
     if not columns or columns[0] != "time":
         raise ResultsFileError(f"{path}: the first column must be 'time', got {columns[:1]!r}")
     data = np.array(rows, dtype=float).reshape(len(rows), len(columns))
@@ -109,6 +139,21 @@ def read_csv(path: Path | str) -> SimulationResult:
         metadata = content.get("metadata", {})
         statistics = content.get("statistics", {})
     return SimulationResult(columns, data, metadata, statistics)
+
+
+def write_sidecar(path: Path, metadata: dict[str, Any], statistics: dict[str, Any]) -> None:
+    """Write the JSON sidecar of ``path`` atomically (a temporary file, then a rename); metadata values that
+    say they are ``transient`` are left out."""
+    sidecar = sidecar_path(path)
+    kept = {key: value for key, value in metadata.items() if not getattr(value, "transient", False)}
+    temporary = sidecar.with_name(sidecar.name + ".tmp")
+    temporary.write_text(sidecar_text(kept, statistics))
+    temporary.replace(sidecar)
+
+
+def sidecar_text(metadata: dict[str, Any], statistics: dict[str, Any]) -> str:
+    """The sidecar's JSON text."""
+    return json.dumps({"metadata": metadata, "statistics": statistics}, indent=2, default=str)
 
 
 def error_summary(
@@ -149,3 +194,15 @@ def format_cell(value: Any) -> str:
     if isinstance(value, float):
         return "" if math.isnan(value) else repr(value)
     return str(value)
+
+
+def pacing_line(speed: float, stats: dict[str, Any]) -> str:
+    """One line: the lateness distribution of a paced run."""
+    ms = {
+        key: 1e3 * stats.get(key, 0.0) for key in ("lateness_median_s", "lateness_p99_s", "lateness_p999_s")
+    }
+    return (
+        f"real-time pacing at speed {speed:g}: {stats['overruns']} overruns, lateness median "
+        f"{ms['lateness_median_s']:.3f} ms, p99 {ms['lateness_p99_s']:.3f} ms, p99.9 "
+        f"{ms['lateness_p999_s']:.3f} ms, worst {1e3 * stats['worst_lateness_s']:.3f} ms"
+    )

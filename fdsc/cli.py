@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -107,23 +108,39 @@ def _run_options(args: argparse.Namespace, system: System, output: Path | None) 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from cosim.master import simulate
-    from cosim.results import statistics_line
+    from cosim.results import pacing_line, statistics_line
 
     system = load_system(args.ssp, args.parameter_set, args.allow_external_files)
     for key, value in args.set or ():
         system.set(key, value)
     output = Path(args.output)
-    result = simulate(system, **_run_options(args, system, output))
+    previous = signal.signal(signal.SIGTERM, _terminate)  # a scheduler's stop: as Ctrl-C, the rows kept
+    try:
+        result = simulate(system, **_run_options(args, system, output))
+    except KeyboardInterrupt as exc:
+        kept = getattr(exc, "result", None)
+        if kept is not None:
+            print(
+                f"fdsc run: {kept.status}; the {kept.statistics['rows']} rows so far are in {output}",
+                file=sys.stderr,
+            )
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     if not args.quiet:
         print(statistics_line(result.statistics))
         if args.real_time:
-            stats = result.statistics
-            print(
-                f"real-time pacing at speed {args.speed:g}: {stats['overruns']} overruns, worst lateness "
-                f"{1e3 * stats['worst_lateness_s']:.3f} ms"
-            )
-        print(f"wrote {output} ({len(result.rows)} rows) and {output}.json")
+            print(pacing_line(args.speed, result.statistics))
+        print(f"wrote {output} ({result.statistics['rows']} rows) and {output}.json")
     return 0
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as an interrupt: the run stops, writes its rows and says so."""
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise Terminated()
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
@@ -135,11 +152,14 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from cosim.results import read_csv
+    from cosim.results import read_results
     from fdsc_apps.plots import plot_columns, plot_errors, plot_pose  # matplotlib
 
     paths = [args.results, *(args.compare or ())]
-    results = [read_csv(p) for p in paths]
+    results = [read_results(p) for p in paths]
+    for path, result in zip(paths, results):
+        if not result.finished:
+            print(f"fdsc plot: {path}: the run did not finish ({result.status})", file=sys.stderr)
     for path, result in zip(paths, results):
         result.metadata.setdefault("label", Path(path).stem)
     if args.columns:
@@ -564,8 +584,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 handler.addFilter(_ReportedInTheError())
     try:
         return int(args.func(args))
-    except KeyboardInterrupt:
-        print("fdsc: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print("fdsc: terminated" if isinstance(exc, Terminated) else "fdsc: interrupted", file=sys.stderr)
         return 130
     except (FdscError, OSError) as exc:
         if args.debug:
@@ -575,7 +595,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = getattr(exc, "result", None)
         if result is not None and getattr(args, "output", None):
             print(
-                f"fdsc {args.command}: the {len(result.rows)} rows computed before the failure are in "
+                f"fdsc {args.command}: the {result.statistics.get('rows', len(result.rows))} rows computed "
+                "before the failure are in "
                 f"{args.output}",
                 file=sys.stderr,
             )

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from cosim.errors import CommandError, ResultsFileError
-from cosim.results import SimulationResult, read_csv
+from cosim.results import SimulationResult, read_results
 from fmu_support.kinematics import forward_kinematics, joint_positions
 from plant_fmu.parameters import PlatformParameters
 
@@ -206,7 +206,7 @@ def animate(
     suffix = output.suffix.lower()
     if suffix not in FORMATS:
         raise CommandError(f"cannot write {output}: the animation is a .gif or an .mp4 file")
-    result = read_csv(results)
+    result = read_results(results)
     needed = [f"{instance}.{name}" for name in LEGS]
     missing = [name for name in needed if name not in result.columns]
     if missing:

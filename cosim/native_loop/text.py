@@ -84,3 +84,14 @@ def write_rows(handle: IO[str], rows: np.ndarray) -> bool:
         else:
             handle.write(bytes(chunk).decode("ascii"))
     return True
+
+
+def write_rows_binary(raw: IO[bytes], rows: np.ndarray) -> bool:
+    """Write ``rows`` as CSV lines to the binary file ``raw``; False (nothing written) without the library."""
+    if _formatter() is None:
+        return False
+    function, rows, line = _prepare(rows)
+    buffer = np.empty(max(1, min(len(rows), CHUNK_ROWS) * line), dtype=np.uint8)
+    for start in range(0, len(rows), CHUNK_ROWS):
+        raw.write(_format(function, rows[start : start + CHUNK_ROWS], buffer))
+    return True

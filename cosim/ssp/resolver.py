@@ -285,6 +285,7 @@ class Resolver:
         system.metadata.update(
             {
                 "ssp": str(self.package.source),
+                "component_sources": {name: c.source for name, c in self.ssd.components.items()},
                 "ssp_package": self.package,
                 "default_experiment": dict(self.ssd.default_experiment),
                 "parameter_set": parameter_set if chosen is not None else ("+".join(default_names) or None),

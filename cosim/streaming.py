@@ -1,0 +1,217 @@
+"""Results streamed to their file while a run goes: CSV or HDF5, a temporary name, a sidecar that says how
+the run ended.
+
+A run writes ``<stem>.running<suffix>`` beside its output (``results.csv`` -> ``results.running.csv``) and
+its sidecar ``<that>.json``, which says ``"status": "running"`` from the start. The recorder hands every
+chunk of rows to :meth:`ResultsWriter.write`; the master flushes the file to the disk (``fsync``) at least
+once a second of wall time and at every checkpoint. When the run ends, finished, interrupted or failed, the
+sidecar gets its status (``finished``, ``interrupted at t = ... s``, ``failed at t = ... s: ...``) and
+statistics and both files are renamed over the output and its sidecar: an older output is replaced only by
+the new run's file, whole or partial, and never mistaken for it. A process that dies on the way (a crashing
+FMU, SIGKILL, a power cut) leaves the ``.running`` file with every row up to its last flush and the sidecar
+that still says ``running``; :func:`cosim.results.read_results` reads it and its ``status`` tells that the
+run never finished.
+
+A CSV line is written whole or is the torn last line of a killed process, which the reader drops. HDF5
+(:class:`Hdf5Writer`, h5py): one compressed, chunked dataset per column under ``/results`` (MATLAB's and
+Octave's ``h5read(file, '/results/plant.l1')``), the column order in ``/results``' attribute ``columns``,
+the sidecar's JSON in the root's attributes ``metadata``, ``statistics`` and ``status``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import MissingFileError, ResultsFileError
+from .native_loop.text import write_rows_binary
+from .results import HDF5_SUFFIXES, SimulationResult, sidecar_path, write_sidecar
+
+RUNNING = "running"
+"""The status of a run that has not ended (or whose process died)."""
+HDF5_CHUNK = 8192
+"""Rows per HDF5 chunk (of each column's dataset)."""
+HDF5_COMPRESSION = ("gzip", 4)
+"""The HDF5 columns' filter and its level, after the byte shuffle (readable by every HDF5 library)."""
+
+
+def running_path(path: Path) -> Path:
+    """The name a run writes to before it ends: ``results.csv`` -> ``results.running.csv``."""
+    return path.with_name(f"{path.stem}.running{path.suffix}")
+
+
+class ResultsWriter:
+    """Streams rows into ``running_path(path)`` and renames it over ``path`` when the run ends."""
+
+    def __init__(self, path: Path, columns: list[str], metadata: dict[str, Any]) -> None:
+        self.path = Path(path)
+        self.temporary = running_path(self.path)
+        self.columns = columns
+        self.metadata = {**metadata, "status": RUNNING}
+        self.rows = 0
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._open()
+        write_sidecar(self.temporary, self.metadata, {})
+
+    def _open(self) -> None:
+        raise NotImplementedError
+
+    def write(self, rows: np.ndarray) -> None:
+        """Append ``rows`` (a chunk handed on by the recorder)."""
+        raise NotImplementedError
+
+    def sync(self) -> None:
+        """Push what was written to the disk (the rows survive a killed process and a power cut)."""
+        raise NotImplementedError
+
+    def _close(self, metadata: dict[str, Any], statistics: dict[str, Any]) -> None:
+        raise NotImplementedError
+
+    def discard(self) -> None:
+        """Close and remove the temporary file and its sidecar (a run that never started)."""
+        try:
+            self._close(self.metadata, {})
+        finally:
+            self.temporary.unlink(missing_ok=True)
+            sidecar_path(self.temporary).unlink(missing_ok=True)
+
+    def finish(self, status: str, metadata: dict[str, Any], statistics: dict[str, Any]) -> Path:
+        """Close the file with the run's ``status``, write its sidecar, rename both over the output."""
+        metadata = {**metadata, "status": status}
+        if status != "finished":
+            metadata["partial"] = True
+        self._close(metadata, statistics)
+        write_sidecar(self.temporary, metadata, statistics)
+        self.temporary.replace(self.path)
+        sidecar_path(self.temporary).replace(sidecar_path(self.path))
+        return self.path
+
+
+class CsvWriter(ResultsWriter):
+    """CSV text as :meth:`SimulationResult.write_csv` writes it, byte for byte, chunk by chunk."""
+
+    def _open(self) -> None:
+        self.handle = self.temporary.open("wb")
+        header = io.StringIO(newline="")
+        csv.writer(header).writerow(self.columns)
+        self.handle.write(header.getvalue().encode())
+        self.handle.flush()
+
+    def write(self, rows: np.ndarray) -> None:
+        offset = self.handle.tell()
+        try:
+            if not write_rows_binary(self.handle, rows):  # the text in C, or the same in Python
+                text = io.StringIO(newline="")
+                writer = csv.writer(text)
+                for row in rows:
+                    writer.writerow([repr(float(v)) for v in row])
+                self.handle.write(text.getvalue().encode())
+        except BaseException:  # an interrupt in the middle of a chunk: the chunk is written again later
+            self.handle.seek(offset)
+            self.handle.truncate()
+            raise
+        self.rows += len(rows)
+
+    def sync(self) -> None:
+        self.handle.flush()
+        os.fsync(self.handle.fileno())
+
+    def _close(self, metadata: dict[str, Any], statistics: dict[str, Any]) -> None:
+        self.handle.close()
+
+
+class Hdf5Writer(ResultsWriter):
+    """One resizable, chunked, shuffled and gzip-compressed float64 dataset per column."""
+
+    def _open(self) -> None:
+        try:
+            import h5py
+        except ImportError:  # pragma: no cover - a dependency of fdsc
+            raise ResultsFileError(f"writing {self.path} needs h5py, which is not installed") from None
+        self.file = h5py.File(self.temporary, "w")
+        group = self.file.create_group("results")
+        group.attrs["columns"] = json.dumps(self.columns)
+        self.datasets = [
+            group.create_dataset(
+                name,
+                shape=(0,),
+                maxshape=(None,),
+                dtype="f8",
+                chunks=(HDF5_CHUNK,),
+                compression=HDF5_COMPRESSION[0],
+                compression_opts=HDF5_COMPRESSION[1],
+                shuffle=True,
+            )
+            for name in self.columns
+        ]
+        self._attributes(self.metadata, {})
+        self.file.flush()
+
+    def _attributes(self, metadata: dict[str, Any], statistics: dict[str, Any]) -> None:
+        kept = {key: value for key, value in metadata.items() if not getattr(value, "transient", False)}
+        self.file.attrs["metadata"] = json.dumps(kept, default=str)
+        self.file.attrs["statistics"] = json.dumps(statistics, default=str)
+        self.file.attrs["status"] = str(metadata.get("status", RUNNING))
+
+    def write(self, rows: np.ndarray) -> None:
+        n = len(rows)
+        if not n:
+            return
+        start = self.rows
+        for i, dataset in enumerate(self.datasets):
+            dataset.resize((start + n,))
+            dataset[start:] = rows[:, i]
+        self.rows += n
+
+    def sync(self) -> None:
+        self.file.flush()
+        os.fsync(self.file.id.get_vfd_handle())
+
+    def _close(self, metadata: dict[str, Any], statistics: dict[str, Any]) -> None:
+        self._attributes(metadata, statistics)
+        self.file.close()
+
+
+def open_writer(path: Path, columns: list[str], metadata: dict[str, Any]) -> ResultsWriter:
+    """The streamed writer of ``path``'s format (by its suffix)."""
+    cls = Hdf5Writer if Path(path).suffix.lower() in HDF5_SUFFIXES else CsvWriter
+    return cls(Path(path), columns, metadata)
+
+
+def stream_result(result: SimulationResult, path: Path) -> Path:
+    """Write a whole result through the streamed writer of ``path``'s format."""
+    writer = open_writer(path, result.columns, result.metadata)
+    for start in range(0, len(result.rows), HDF5_CHUNK):
+        writer.write(result.rows[start : start + HDF5_CHUNK])
+    return writer.finish(result.status, result.metadata, result.statistics)
+
+
+def read_hdf5(path: Path) -> SimulationResult:
+    """Read a results file written by :class:`Hdf5Writer` (also the ``.running`` file of a dead run)."""
+    import h5py
+
+    path = Path(path)
+    if not path.exists():
+        raise MissingFileError(f"results file {path} does not exist")
+    try:
+        with h5py.File(path, "r") as handle:
+            group = handle["results"]
+            columns = json.loads(group.attrs["columns"])
+            datasets = [group[name] for name in columns]
+            n = min(len(d) for d in datasets) if datasets else 0
+            rows = np.empty((n, len(columns)))
+            for i, dataset in enumerate(datasets):
+                rows[:, i] = dataset[:n]
+            metadata = json.loads(handle.attrs.get("metadata", "{}"))
+            statistics = json.loads(handle.attrs.get("statistics", "{}"))
+    except (OSError, KeyError, ValueError) as exc:
+        raise ResultsFileError(f"{path}: not a readable results file: {exc}") from None
+    if not columns or columns[0] != "time":
+        raise ResultsFileError(f"{path}: the first column must be 'time', got {columns[:1]!r}")
+    return SimulationResult(columns, rows, metadata, statistics)
