@@ -15,7 +15,10 @@ run never finished.
 A CSV line is written whole or is the torn last line of a killed process, which the reader drops. HDF5
 (:class:`Hdf5Writer`, h5py): one compressed, chunked dataset per column under ``/results`` (MATLAB's and
 Octave's ``h5read(file, '/results/plant.l1')``), the column order in ``/results``' attribute ``columns``,
-the sidecar's JSON in the root's attributes ``metadata``, ``statistics`` and ``status``.
+the sidecar's JSON in the root's attributes ``metadata``, ``statistics`` and ``status``. The file is
+written in HDF5's single-writer/multiple-reader mode (SWMR, HDF5 1.10 or later), whose writes keep the file
+consistent on disk at every moment: a killed run's file is readable (``h5py.File(..., swmr=True)``, or after
+``h5clear -s`` in tools that refuse a file still marked open) up to its last flush.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ import csv
 import io
 import json
 import os
+import zlib
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -35,10 +40,12 @@ from .results import HDF5_SUFFIXES, SimulationResult, sidecar_path, write_sideca
 
 RUNNING = "running"
 """The status of a run that has not ended (or whose process died)."""
-HDF5_CHUNK = 8192
-"""Rows per HDF5 chunk (of each column's dataset)."""
-HDF5_COMPRESSION = ("gzip", 4)
-"""The HDF5 columns' filter and its level, after the byte shuffle (readable by every HDF5 library)."""
+HDF5_CHUNK = 131072
+"""Rows per HDF5 chunk (of each column's dataset) at most."""
+HDF5_BUFFER_BYTES = 64 << 20
+"""The most the HDF5 writer buffers: one chunk of every column [bytes]."""
+HDF5_LEVEL = 3
+"""Deflate level of the HDF5 columns, after the byte shuffle (filters every HDF5 library has)."""
 
 
 def running_path(path: Path) -> Path:
@@ -127,14 +134,26 @@ class CsvWriter(ResultsWriter):
 
 
 class Hdf5Writer(ResultsWriter):
-    """One resizable, chunked, shuffled and gzip-compressed float64 dataset per column."""
+    """One resizable, chunked, shuffled and deflate-compressed float64 dataset per column.
+
+    The rows are gathered into chunks of :func:`hdf5_chunk_rows` rows (long chunks: the periodic parts of a
+    signal repeat within one, which deflate finds), and each column's chunk is shuffled and compressed here,
+    the columns on two threads (zlib releases the GIL), then written as it is (``write_direct_chunk``): the
+    file holds the standard shuffle + deflate chunks every HDF5 library reads. A flush before a chunk is
+    full writes the part so far, padded, which the full chunk replaces later.
+    """
 
     def _open(self) -> None:
         try:
             import h5py
         except ImportError:  # pragma: no cover - a dependency of fdsc
             raise ResultsFileError(f"writing {self.path} needs h5py, which is not installed") from None
-        self.file = h5py.File(self.temporary, "w")
+        self.chunk_rows = hdf5_chunk_rows(len(self.columns))
+        self.buffer = np.empty((self.chunk_rows, len(self.columns)))
+        self.buffered = 0  # rows in the buffer: rows[chunk_start:] of the file
+        self.chunk_start = 0
+        self.h5py = h5py
+        self.file = h5py.File(self.temporary, "w", libver="latest")  # HDF5 1.10 or later reads it
         group = self.file.create_group("results")
         group.attrs["columns"] = json.dumps(self.columns)
         self.datasets = [
@@ -143,14 +162,15 @@ class Hdf5Writer(ResultsWriter):
                 shape=(0,),
                 maxshape=(None,),
                 dtype="f8",
-                chunks=(HDF5_CHUNK,),
-                compression=HDF5_COMPRESSION[0],
-                compression_opts=HDF5_COMPRESSION[1],
+                chunks=(self.chunk_rows,),
+                compression="gzip",
+                compression_opts=HDF5_LEVEL,
                 shuffle=True,
             )
             for name in self.columns
         ]
         self._attributes(self.metadata, {})
+        self.file.swmr_mode = True  # from here the file on disk is consistent whenever the process dies
         self.file.flush()
 
     def _attributes(self, metadata: dict[str, Any], statistics: dict[str, Any]) -> None:
@@ -160,22 +180,63 @@ class Hdf5Writer(ResultsWriter):
         self.file.attrs["status"] = str(metadata.get("status", RUNNING))
 
     def write(self, rows: np.ndarray) -> None:
-        n = len(rows)
-        if not n:
+        done = 0
+        while done < len(rows):
+            take = min(len(rows) - done, self.chunk_rows - self.buffered)
+            self.buffer[self.buffered : self.buffered + take] = rows[done : done + take]
+            self.buffered += take
+            done += take
+            if self.buffered == self.chunk_rows:
+                self._write_chunk()
+                self.chunk_start += self.chunk_rows
+                self.buffered = 0
+        self.rows += len(rows)
+
+    def _write_chunk(self) -> None:
+        """The buffer (full, or the part so far padded with zeros) as each column's chunk."""
+        if not self.buffered:
             return
-        start = self.rows
-        for i, dataset in enumerate(self.datasets):
-            dataset.resize((start + n,))
-            dataset[start:] = rows[:, i]
-        self.rows += n
+        self.buffer[self.buffered :] = 0.0
+        compressed = list(_pool().map(self._compress, range(len(self.columns))))
+        end = self.chunk_start + self.buffered
+        for dataset, data in zip(self.datasets, compressed):
+            if dataset.shape[0] < end:
+                dataset.resize((end,))
+            dataset.id.write_direct_chunk((self.chunk_start,), data)
+
+    def _compress(self, column: int) -> bytes:
+        values = np.ascontiguousarray(self.buffer[:, column])
+        return zlib.compress(values.view(np.uint8).reshape(-1, 8).T.tobytes(), HDF5_LEVEL)  # shuffle, deflate
 
     def sync(self) -> None:
+        self._write_chunk()
         self.file.flush()
         os.fsync(self.file.id.get_vfd_handle())
 
     def _close(self, metadata: dict[str, Any], statistics: dict[str, Any]) -> None:
+        self._write_chunk()
+        self.file.close()
+        self.file = self.h5py.File(self.temporary, "r+")  # attributes cannot change in SWMR mode
         self._attributes(metadata, statistics)
         self.file.close()
+
+
+def hdf5_chunk_rows(n_columns: int) -> int:
+    """Rows per HDF5 chunk: :data:`HDF5_CHUNK` or fewer, so that a chunk of every column fits in
+    :data:`HDF5_BUFFER_BYTES`; at least 4096."""
+    rows = HDF5_CHUNK
+    while rows > 4096 and rows * n_columns * 8 > HDF5_BUFFER_BYTES:
+        rows //= 2
+    return rows
+
+
+_POOL: list[ThreadPoolExecutor] = []
+
+
+def _pool() -> ThreadPoolExecutor:
+    if not _POOL:
+        _POOL.append(ThreadPoolExecutor(2, thread_name_prefix="fdsc-hdf5"))
+    return _POOL[0]
 
 
 def open_writer(path: Path, columns: list[str], metadata: dict[str, Any]) -> ResultsWriter:
@@ -189,6 +250,7 @@ def stream_result(result: SimulationResult, path: Path) -> Path:
     writer = open_writer(path, result.columns, result.metadata)
     for start in range(0, len(result.rows), HDF5_CHUNK):
         writer.write(result.rows[start : start + HDF5_CHUNK])
+
     return writer.finish(result.status, result.metadata, result.statistics)
 
 
@@ -200,7 +262,8 @@ def read_hdf5(path: Path) -> SimulationResult:
     if not path.exists():
         raise MissingFileError(f"results file {path} does not exist")
     try:
-        with h5py.File(path, "r") as handle:
+        # swmr: also the file of a run that still writes it or whose process died
+        with h5py.File(path, "r", locking=False, swmr=True) as handle:
             group = handle["results"]
             columns = json.loads(group.attrs["columns"])
             datasets = [group[name] for name in columns]
