@@ -60,7 +60,7 @@ log = logging.getLogger(__name__)
 
 PROGRESS_EVERY = 100
 """Communication steps between two updates of the progress bar."""
-FLUSH_EVERY_S = 0.5
+FLUSH_EVERY_S = 0.9
 """Wall time between two flushes of the rows to the output file (and the disk) [s]."""
 PACED_FLUSH_EVERY_S = 0.1
 """The same with real-time pacing: short flushes that fit in the slack of a step."""

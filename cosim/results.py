@@ -57,12 +57,6 @@ class SimulationResult:
         """Whether the run reached its stop time."""
         return self.status == "finished"
 
-    def write(self, path: Path | str) -> Path:
-        """Write the table in the format of ``path``'s suffix (``.h5``/``.hdf5``: HDF5, else CSV)."""
-        from .streaming import stream_result
-
-        return stream_result(self, Path(path))
-
     def write_csv(self, path: Path | str) -> Path:
         """Write the table as CSV (full double precision: every value as repr() writes it) and the metadata
         to ``<path>.json``.
@@ -92,8 +86,6 @@ def read_results(path: Path | str) -> SimulationResult:
     """Read a results file of either format (by its suffix: ``.h5``/``.hdf5`` is HDF5, anything else CSV)."""
     path = Path(path)
     if path.suffix.lower() in HDF5_SUFFIXES:
-        from .streaming import read_hdf5
-
         return read_hdf5(path)
     return read_csv(path)
 
@@ -206,3 +198,29 @@ def pacing_line(speed: float, stats: dict[str, Any]) -> str:
         f"{ms['lateness_median_s']:.3f} ms, p99 {ms['lateness_p99_s']:.3f} ms, p99.9 "
         f"{ms['lateness_p999_s']:.3f} ms, worst {1e3 * stats['worst_lateness_s']:.3f} ms"
     )
+
+
+def read_hdf5(path: Path) -> SimulationResult:
+    """Read a results file written by :class:`cosim.streaming.Hdf5Writer` (also the ``.running`` file of a dead run)."""
+    import h5py  # only for HDF5 files
+
+    path = Path(path)
+    if not path.exists():
+        raise MissingFileError(f"results file {path} does not exist")
+    try:
+        # swmr: also the file of a run that still writes it or whose process died
+        with h5py.File(path, "r", locking=False, swmr=True) as handle:
+            group = handle["results"]
+            columns = json.loads(group.attrs["columns"])
+            datasets = [group[name] for name in columns]
+            n = min(len(d) for d in datasets) if datasets else 0
+            rows = np.empty((n, len(columns)))
+            for i, dataset in enumerate(datasets):
+                rows[:, i] = dataset[:n]
+            metadata = json.loads(handle.attrs.get("metadata", "{}"))
+            statistics = json.loads(handle.attrs.get("statistics", "{}"))
+    except (OSError, KeyError, ValueError) as exc:
+        raise ResultsFileError(f"{path}: not a readable results file: {exc}") from None
+    if not columns or columns[0] != "time":
+        raise ResultsFileError(f"{path}: the first column must be 'time', got {columns[:1]!r}")
+    return SimulationResult(columns, rows, metadata, statistics)

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import MissingFileError, ResultsFileError
+from .errors import ResultsFileError
 from .native_loop.text import write_rows_binary
 from .results import HDF5_SUFFIXES, SimulationResult, sidecar_path, write_sidecar
 
@@ -43,7 +43,7 @@ RUNNING = "running"
 HDF5_CHUNK = 131072
 """Rows per HDF5 chunk (of each column's dataset) at most."""
 HDF5_BUFFER_BYTES = 64 << 20
-"""The most the HDF5 writer buffers: one chunk of every column [bytes]."""
+"""The most the HDF5 writer buffers in one of its two buffers: one chunk of every column [bytes]."""
 HDF5_LEVEL = 3
 """Deflate level of the HDF5 columns, after the byte shuffle (filters every HDF5 library has)."""
 
@@ -136,11 +136,12 @@ class CsvWriter(ResultsWriter):
 class Hdf5Writer(ResultsWriter):
     """One resizable, chunked, shuffled and deflate-compressed float64 dataset per column.
 
-    The rows are gathered into chunks of :func:`hdf5_chunk_rows` rows (long chunks: the periodic parts of a
-    signal repeat within one, which deflate finds), and each column's chunk is shuffled and compressed here,
-    the columns on two threads (zlib releases the GIL), then written as it is (``write_direct_chunk``): the
-    file holds the standard shuffle + deflate chunks every HDF5 library reads. A flush before a chunk is
-    full writes the part so far, padded, which the full chunk replaces later.
+        The rows are gathered into chunks of :func:`hdf5_chunk_rows` rows (long chunks: the periodic parts of a
+        signal repeat within one, which deflate finds), and each column's chunk is shuffled and compressed here,
+        the columns on two threads (zlib releases the GIL) while the run goes on, then written as it is
+    (``write_direct_chunk``): the
+        file holds the standard shuffle + deflate chunks every HDF5 library reads. A flush before a chunk is
+        full writes the part so far, padded, which the full chunk replaces later.
     """
 
     def _open(self) -> None:
@@ -150,6 +151,8 @@ class Hdf5Writer(ResultsWriter):
             raise ResultsFileError(f"writing {self.path} needs h5py, which is not installed") from None
         self.chunk_rows = hdf5_chunk_rows(len(self.columns))
         self.buffer = np.empty((self.chunk_rows, len(self.columns)))
+        self.spare = np.empty_like(self.buffer)  # filled while the other is compressed
+        self.pending: tuple[int, int, list[Any]] | None = None
         self.buffered = 0  # rows in the buffer: rows[chunk_start:] of the file
         self.chunk_start = 0
         self.h5py = h5py
@@ -186,27 +189,43 @@ class Hdf5Writer(ResultsWriter):
             self.buffer[self.buffered : self.buffered + take] = rows[done : done + take]
             self.buffered += take
             done += take
-            if self.buffered == self.chunk_rows:
-                self._write_chunk()
+            if self.buffered == self.chunk_rows:  # compressed while the run goes on, written at the next
+                self._drain()
+                buffer = self.buffer
+                self.pending = (
+                    self.chunk_start,
+                    self.chunk_rows,
+                    [_pool().submit(_compress, buffer, i) for i in range(len(self.columns))],
+                )
+                self.buffer, self.spare = self.spare, buffer
                 self.chunk_start += self.chunk_rows
                 self.buffered = 0
         self.rows += len(rows)
 
+    def _drain(self) -> None:
+        """Write the chunk being compressed, once it is."""
+        if self.pending is None:
+            return
+        start, n, futures = self.pending
+        self.pending = None
+        self._put(start, n, [future.result() for future in futures])
+
+    def _put(self, start: int, n: int, compressed: list[bytes]) -> None:
+        for dataset, data in zip(self.datasets, compressed):
+            if dataset.shape[0] < start + n:
+                dataset.resize((start + n,))
+            dataset.id.write_direct_chunk((start,), data)
+
     def _write_chunk(self) -> None:
-        """The buffer (full, or the part so far padded with zeros) as each column's chunk."""
+        """The chunk being compressed, then the part of the buffer so far, padded with zeros (a full
+        chunk replaces it later)."""
+        self._drain()
         if not self.buffered:
             return
         self.buffer[self.buffered :] = 0.0
-        compressed = list(_pool().map(self._compress, range(len(self.columns))))
-        end = self.chunk_start + self.buffered
-        for dataset, data in zip(self.datasets, compressed):
-            if dataset.shape[0] < end:
-                dataset.resize((end,))
-            dataset.id.write_direct_chunk((self.chunk_start,), data)
-
-    def _compress(self, column: int) -> bytes:
-        values = np.ascontiguousarray(self.buffer[:, column])
-        return zlib.compress(values.view(np.uint8).reshape(-1, 8).T.tobytes(), HDF5_LEVEL)  # shuffle, deflate
+        buffer = self.buffer
+        compressed = list(_pool().map(lambda i: _compress(buffer, i), range(len(self.columns))))
+        self._put(self.chunk_start, self.buffered, compressed)
 
     def sync(self) -> None:
         self._write_chunk()
@@ -219,6 +238,12 @@ class Hdf5Writer(ResultsWriter):
         self.file = self.h5py.File(self.temporary, "r+")  # attributes cannot change in SWMR mode
         self._attributes(metadata, statistics)
         self.file.close()
+
+
+def _compress(buffer: np.ndarray, column: int) -> bytes:
+    """One column of ``buffer`` as an HDF5 chunk: the byte shuffle, then deflate (zlib)."""
+    values = np.ascontiguousarray(buffer[:, column])
+    return zlib.compress(values.view(np.uint8).reshape(-1, 8).T.tobytes(), HDF5_LEVEL)
 
 
 def hdf5_chunk_rows(n_columns: int) -> int:
@@ -252,29 +277,3 @@ def stream_result(result: SimulationResult, path: Path) -> Path:
         writer.write(result.rows[start : start + HDF5_CHUNK])
 
     return writer.finish(result.status, result.metadata, result.statistics)
-
-
-def read_hdf5(path: Path) -> SimulationResult:
-    """Read a results file written by :class:`Hdf5Writer` (also the ``.running`` file of a dead run)."""
-    import h5py
-
-    path = Path(path)
-    if not path.exists():
-        raise MissingFileError(f"results file {path} does not exist")
-    try:
-        # swmr: also the file of a run that still writes it or whose process died
-        with h5py.File(path, "r", locking=False, swmr=True) as handle:
-            group = handle["results"]
-            columns = json.loads(group.attrs["columns"])
-            datasets = [group[name] for name in columns]
-            n = min(len(d) for d in datasets) if datasets else 0
-            rows = np.empty((n, len(columns)))
-            for i, dataset in enumerate(datasets):
-                rows[:, i] = dataset[:n]
-            metadata = json.loads(handle.attrs.get("metadata", "{}"))
-            statistics = json.loads(handle.attrs.get("statistics", "{}"))
-    except (OSError, KeyError, ValueError) as exc:
-        raise ResultsFileError(f"{path}: not a readable results file: {exc}") from None
-    if not columns or columns[0] != "time":
-        raise ResultsFileError(f"{path}: the first column must be 'time', got {columns[:1]!r}")
-    return SimulationResult(columns, rows, metadata, statistics)

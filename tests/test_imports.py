@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SUPPORT = "fmu_support"
 MASTER, EXPORTER, APPLICATIONS, COMMAND_LINE = "cosim", "fmu_export", "fdsc_apps", "fdsc"
 PACKAGES = (*FMU_PACKAGES, SUPPORT, MASTER, EXPORTER, APPLICATIONS, COMMAND_LINE)
-LAZY_ALLOWED = {"matplotlib", "mpl_toolkits", "fdsc_apps.plots", "tqdm", "dask", "pyarrow", "yaml"}
+LAZY_ALLOWED = {"matplotlib", "mpl_toolkits", "fdsc_apps.plots", "tqdm", "dask", "pyarrow", "yaml", "h5py"}
 """What the library packages may import inside a function (project modules by name, others by top-level
 package): optional or heavy modules that only one command needs (fdsc_apps.plots is matplotlib;
 mpl_toolkits is its 3D toolkit)."""

@@ -22,6 +22,7 @@ import pytest
 from native_fmu_helpers import PITCH_FAILURE
 
 import cosim.master
+from cosim.errors import ResultsFileError
 from cosim.master import MasterError, simulate
 from cosim.recorder import CHUNK_ROWS
 from cosim.results import read_csv, read_results, sidecar_path
@@ -162,9 +163,7 @@ def test_a_killed_run_leaves_its_running_file_readable_and_the_old_output_alone(
     partial = tmp_path / "r.running.h5"
     try:
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and not (
-            partial.exists() and sidecar_path(partial).exists() and read_results(partial).rows.shape[0] > 300
-        ):
+        while time.monotonic() < deadline and not _rows_in(partial, 300):
             assert process.poll() is None
             time.sleep(0.1)
         process.kill()  # SIGKILL: nothing runs after it
@@ -176,6 +175,14 @@ def test_a_killed_run_leaves_its_running_file_readable_and_the_old_output_alone(
     assert kept.status == "running" and not kept.finished and _status(partial) == "running"
     assert len(kept.rows) > 300 and np.allclose(np.diff(kept.time), 1e-3)
     assert (tmp_path / "r.h5").read_bytes() == b"old"
+
+
+def _rows_in(path: Path, rows: int) -> bool:
+    """Whether the HDF5 file of a running run holds more than ``rows`` rows (a read may meet a write)."""
+    try:
+        return path.exists() and sidecar_path(path).exists() and len(read_results(path).rows) > rows
+    except ResultsFileError:
+        return False
 
 
 def _crashing_ssp(built: Path, folder: Path, at: float) -> Path:
