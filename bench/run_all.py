@@ -37,8 +37,10 @@ SCRIPTS = (
     "controller_robustness",
     "driving_cueing",
     "whole_process",
+    "long_results",
 )
-"""bench/long_run.py (1 hour of simulated time, ~11 min) runs on its own."""
+"""bench/long_run.py (1 hour of simulated time, ~11 min) and bench/realtime_pacing.py (2 minutes of real
+time) run on their own."""
 RESULTS = BENCH / "RESULTS.md"
 
 

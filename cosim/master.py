@@ -36,7 +36,7 @@ from .native_loop import select_coupling
 from .pacing import RealTimePacer
 from .recorder import Recorder
 from .results import SimulationResult
-from .streaming import ResultsWriter, open_writer
+from .streaming import BackgroundWriter, open_writer
 from .system import Component, Connection, System, split_name
 from .wiring import Wiring
 
@@ -61,9 +61,8 @@ log = logging.getLogger(__name__)
 PROGRESS_EVERY = 100
 """Communication steps between two updates of the progress bar."""
 FLUSH_EVERY_S = 0.9
-"""Wall time between two flushes of the rows to the output file (and the disk) [s]."""
-PACED_FLUSH_EVERY_S = 0.1
-"""The same with real-time pacing: short flushes that fit in the slack of a step."""
+"""Wall time between two flushes of the rows to the output file (and the disk) [s]; the writing itself is
+done by the writer's own thread (:class:`cosim.streaming.BackgroundWriter`)."""
 KEEP_ROWS_BYTES = 1 << 28
 """A run with an output keeps its rows in memory for its result up to this size [bytes]; a longer one
 only streams them to the file (its result's ``rows`` are empty: read the file back)."""
@@ -213,12 +212,13 @@ class CoSimulation:
             or due.count(1) * len(self.columns) * 8 <= KEEP_ROWS_BYTES
         )
         recorder = Recorder(self.columns, self._slots, due, keep=keep)
-        writer: ResultsWriter | None = None
+        writer: BackgroundWriter | None = None
         if options.output is not None:
-            writer = open_writer(Path(options.output), self.columns, self._metadata(parameters))
+            writer = BackgroundWriter(
+                open_writer(Path(options.output), self.columns, self._metadata(parameters))
+            )
             recorder.sinks.append(writer.write)
         interrupted: BaseException | None = None
-        flush_every = PACED_FLUSH_EVERY_S if options.real_time else FLUSH_EVERY_S
         wall_start = time.perf_counter()
         last_flush = wall_start
         pacer = RealTimePacer(options.speed, wall_start, options.start_time) if options.real_time else None
@@ -260,7 +260,7 @@ class CoSimulation:
                 if bar is not None and k % PROGRESS_EVERY == 0:
                     bar.update(PROGRESS_EVERY)
                 now = time.perf_counter()
-                if now - last_flush >= flush_every:
+                if now - last_flush >= FLUSH_EVERY_S:
                     self._flush(recorder, writer)
                     last_flush = now
         except KeyboardInterrupt as exc:  # SIGINT, or SIGTERM through the command line's handler
@@ -300,7 +300,7 @@ class CoSimulation:
             raise error
         return result
 
-    def _flush(self, recorder: Recorder, writer: ResultsWriter | None) -> None:
+    def _flush(self, recorder: Recorder, writer: BackgroundWriter | None) -> None:
         """Hand the buffered rows to the output file and push them to the disk."""
         recorder.flush()
         if writer is not None:
@@ -308,7 +308,7 @@ class CoSimulation:
 
     def _finish(
         self,
-        writer: ResultsWriter | None,
+        writer: BackgroundWriter | None,
         recorder: Recorder,
         wall_start: float,
         pacer: RealTimePacer | None,

@@ -27,6 +27,8 @@ import csv
 import io
 import json
 import os
+import queue
+import threading
 import zlib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -44,6 +46,8 @@ HDF5_CHUNK = 131072
 """Rows per HDF5 chunk (of each column's dataset) at most."""
 HDF5_BUFFER_BYTES = 64 << 20
 """The most the HDF5 writer buffers in one of its two buffers: one chunk of every column [bytes]."""
+QUEUE_CHUNKS = 8
+"""Chunks handed over to the background writer that may wait to be written."""
 HDF5_LEVEL = 3
 """Deflate level of the HDF5 columns, after the byte shuffle (filters every HDF5 library has)."""
 
@@ -277,3 +281,67 @@ def stream_result(result: SimulationResult, path: Path) -> Path:
         writer.write(result.rows[start : start + HDF5_CHUNK])
 
     return writer.finish(result.status, result.metadata, result.statistics)
+
+
+class BackgroundWriter:
+    """A :class:`ResultsWriter` fed from a thread of its own, so that formatting, compressing, writing and
+    ``fsync`` never hold up the run (a paced run's steps go on while a chunk is written).
+
+    The run hands over copies of its chunks through a queue of :data:`QUEUE_CHUNKS` (bounded memory: a run
+    faster than its disk waits); :meth:`finish` and :meth:`discard` wait for the thread to write everything
+    handed over. An error in the thread is raised at the next call.
+    """
+
+    def __init__(self, writer: ResultsWriter) -> None:
+        self.writer = writer
+        self.queue: queue.Queue[tuple[str, np.ndarray | None]] = queue.Queue(QUEUE_CHUNKS)
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name="fdsc-results", daemon=True)
+        self.thread.start()
+
+    @property
+    def path(self) -> Path:
+        return self.writer.path
+
+    def _run(self) -> None:
+        while True:
+            operation, rows = self.queue.get()
+            if operation == "stop":
+                return
+            if self.error is not None:
+                continue
+            try:
+                if operation == "write":
+                    assert rows is not None
+                    self.writer.write(rows)
+                else:
+                    self.writer.sync()
+            except BaseException as exc:  # noqa: BLE001 - raised in the run's thread at its next call
+                self.error = exc
+
+    def _check(self) -> None:
+        if self.error is not None:
+            error, self.error = self.error, None
+            raise error
+
+    def write(self, rows: np.ndarray) -> None:
+        self._check()
+        self.queue.put(("write", rows.copy()))
+
+    def sync(self) -> None:
+        self._check()
+        self.queue.put(("sync", None))
+
+    def _stop(self) -> None:
+        if self.thread.is_alive():
+            self.queue.put(("stop", None))
+            self.thread.join()
+
+    def finish(self, status: str, metadata: dict[str, Any], statistics: dict[str, Any]) -> Path:
+        self._stop()
+        self._check()
+        return self.writer.finish(status, metadata, statistics)
+
+    def discard(self) -> None:
+        self._stop()
+        self.writer.discard()

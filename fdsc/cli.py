@@ -352,7 +352,12 @@ def _add_run(sub: Any) -> None:
         help="record only outputs matching instance.variable globs (repeatable)",
     )
     p.add_argument("--record-every", type=int, default=1, help="record every n-th communication point")
-    p.add_argument("--output", "-o", default="results/results.csv", help="results CSV (sidecar .json beside)")
+    p.add_argument(
+        "--output",
+        "-o",
+        default="results/results.csv",
+        help="results file: .csv, or .h5 for HDF5 (sidecar .json beside; streamed through <stem>.running<suffix>)",
+    )
     p.add_argument("--real-time", action="store_true", help="pace the run to wall-clock time")
     p.add_argument(
         "--speed", type=float, default=1.0, help="simulated seconds per wall second with --real-time"
@@ -386,8 +391,8 @@ def _add_paper(sub: Any) -> None:
 
 
 def _add_plot(sub: Any) -> None:
-    p = sub.add_parser("plot", help="plot a results CSV (optionally against others)")
-    p.add_argument("results", help="results CSV")
+    p = sub.add_parser("plot", help="plot a results file, CSV or HDF5 (optionally against others)")
+    p.add_argument("results", help="results file (.csv or .h5)")
     p.add_argument("--compare", action="append", help="another results CSV on the same axes (repeatable)")
     p.add_argument("--kind", choices=("errors", "pose"), default="errors", help="figure type")
     p.add_argument("--columns", nargs="+", help="plot these columns instead")
@@ -546,7 +551,7 @@ def _add_animate(sub: Any) -> None:
         description="Draw the turntable, the pistons and the panel from the plant's outputs l1, l2, l3, gamma "
         "of any results CSV (fdsc run, paper, drive), with the time and the main cues on each frame.",
     )
-    p.add_argument("results", help="results CSV with the columns plant.l1, plant.l2, plant.l3, plant.gamma")
+    p.add_argument("results", help="results file (.csv or .h5) with the columns plant.l1, plant.l2, plant.l3, plant.gamma")
     p.add_argument(
         "--output", "-o", required=True, help="animation file: .gif, or .mp4 when ffmpeg is on PATH"
     )

@@ -220,7 +220,7 @@ def _crashing_ssp(built: Path, folder: Path, at: float) -> Path:
 
 @pytest.mark.skipif(not shutil.which("gcc"), reason="needs gcc to build the crashing FMU")
 def test_a_crashing_fmu_leaves_the_rows_up_to_the_last_flush_marked_running(built, tmp_path) -> None:
-    ssp = _crashing_ssp(built, tmp_path, 0.8)
+    ssp = _crashing_ssp(built, tmp_path, 2.5)
     (tmp_path / "r.csv").write_bytes(b"time,x\r\n0.0,1.0\r\n")
     process = _start(ssp, tmp_path, "r.csv", "--stop-time", "5", "--real-time")
     try:
@@ -231,7 +231,7 @@ def test_a_crashing_fmu_leaves_the_rows_up_to_the_last_flush_marked_running(buil
     assert process.returncode == -signal.SIGSEGV
     kept = read_results(tmp_path / "r.running.csv")
     assert kept.status == "running" and not kept.finished  # the reader tells it never finished
-    assert 400 <= len(kept.rows) <= 801 and np.allclose(np.diff(kept.time), 1e-3)
+    assert 800 <= len(kept.rows) <= 2501 and np.allclose(np.diff(kept.time), 1e-3)  # flushes every 0.9 s
     assert (tmp_path / "r.csv").read_bytes() == b"time,x\r\n0.0,1.0\r\n"
     assert os.path.getsize(tmp_path / "r.running.csv") > 0
 
@@ -245,3 +245,22 @@ def test_after_a_first_interrupt_a_second_one_ends_the_process_at_once() -> None
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert done.returncode == -signal.SIGINT and "survived" not in done.stdout, done.stderr
+
+
+def test_plot_and_animate_read_an_hdf5_result(built, tmp_path, capsys) -> None:
+    from fdsc.cli import main
+
+    system = load_ssp(built / NATIVE)
+    simulate(system, stop_time=0.2, output=tmp_path / "r.h5", record=("plant.*",))
+    figure = tmp_path / "l1.png"
+    assert main(["plot", str(tmp_path / "r.h5"), "--columns", "plant.l1", "-o", str(figure)]) == 0
+    assert figure.stat().st_size > 0
+    gif = tmp_path / "r.gif"
+    assert main(["animate", str(tmp_path / "r.h5"), "-o", str(gif), "--every", "50", "--dpi", "20"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].startswith(f"wrote {gif}: 5 frames")
+    shutil.copy(tmp_path / "r.h5", tmp_path / "r.running.h5")  # as a crashed run left it, marked running
+    shutil.copy(tmp_path / "r.h5.json", tmp_path / "r.running.h5.json")
+    with h5py.File(tmp_path / "r.running.h5", "r+") as handle:
+        handle.attrs["metadata"] = json.dumps({"status": "running"})
+    assert main(["plot", str(tmp_path / "r.running.h5"), "--columns", "plant.l1", "-o", str(figure)]) == 0
+    assert "the run did not finish (running)" in capsys.readouterr().err
