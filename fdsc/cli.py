@@ -551,7 +551,10 @@ def _add_animate(sub: Any) -> None:
         description="Draw the turntable, the pistons and the panel from the plant's outputs l1, l2, l3, gamma "
         "of any results CSV (fdsc run, paper, drive), with the time and the main cues on each frame.",
     )
-    p.add_argument("results", help="results file (.csv or .h5) with the columns plant.l1, plant.l2, plant.l3, plant.gamma")
+    p.add_argument(
+        "results",
+        help="results file (.csv or .h5) with the columns plant.l1, plant.l2, plant.l3, plant.gamma",
+    )
     p.add_argument(
         "--output", "-o", required=True, help="animation file: .gif, or .mp4 when ffmpeg is on PATH"
     )
