@@ -63,6 +63,9 @@ PROGRESS_EVERY = 100
 FLUSH_EVERY_S = 0.9
 """Wall time between two flushes of the rows to the output file (and the disk) [s]; the writing itself is
 done by the writer's own thread (:class:`cosim.streaming.BackgroundWriter`)."""
+PACED_SWITCH_INTERVAL_S = 1e-4
+"""The interpreter's thread switch interval during a paced run [s] (Python's default is 5 ms, which a paced
+step would wait when the results thread holds the interpreter)."""
 KEEP_ROWS_BYTES = 1 << 28
 """A run with an output keeps its rows in memory for its result up to this size [bytes]; a longer one
 only streams them to the file (its result's ``rows`` are empty: read the file back)."""
@@ -219,6 +222,9 @@ class CoSimulation:
             )
             recorder.sinks.append(writer.write)
         interrupted: BaseException | None = None
+        switch_interval = sys.getswitchinterval()
+        if options.real_time:  # the results thread gives the interpreter back within 0.1 ms, not 5 ms
+            sys.setswitchinterval(PACED_SWITCH_INTERVAL_S)
         wall_start = time.perf_counter()
         last_flush = wall_start
         pacer = RealTimePacer(options.speed, wall_start, options.start_time) if options.real_time else None
@@ -277,6 +283,7 @@ class CoSimulation:
             error = MasterError(f"co-simulation failed at t = {t:.9g} s: {exc}", time=t)
             error.__cause__ = exc
         finally:
+            sys.setswitchinterval(switch_interval)
             if bar is not None:
                 bar.close()
             if self.reuse and not any(instance.fatal for instance in self.instances.values()):
