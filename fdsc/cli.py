@@ -310,7 +310,7 @@ def _refuse_outputs_over_inputs(
 
 def cmd_run(args: argparse.Namespace) -> int:
     from cosim.master import simulate
-    from cosim.results import statistics_line
+    from cosim.results import pacing_line, statistics_line
 
     system = load_system(args.ssp, args.parameter_set, args.allow_external_files, args.flavour)
     for key, value in args.set or ():
@@ -320,16 +320,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     options = _run_options(args, system, output)
     _check_record_patterns(system, options["record"])
     _refuse_outputs_over_inputs(args, system, output, options)
-    result = simulate(system, **options)
+    try:  # SIGTERM arrives as an interrupt too (main installs the handler): the rows kept, said where
+        result = simulate(system, **options)
+    except KeyboardInterrupt as exc:
+        kept = getattr(exc, "result", None)
+        if kept is not None:
+            print(
+                f"fdsc run: {kept.status}; the {kept.statistics['rows']} rows so far are in {output}",
+                file=sys.stderr,
+            )
+        raise
     if not args.quiet:
         print(statistics_line(result.statistics))
         if args.real_time:
-            stats = result.statistics
-            print(
-                f"real-time pacing at speed {args.speed:g}: {stats['overruns']} overruns, worst lateness "
-                f"{1e3 * stats['worst_lateness_s']:.3f} ms"
-            )
-        print(f"wrote {output} ({len(result.rows)} rows) and {output}.json")
+            print(pacing_line(args.speed, result.statistics))
+        print(f"wrote {output} ({result.statistics['rows']} rows) and {output}.json")
     return 0
 
 
@@ -342,13 +347,15 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from cosim.results import read_csv
+    from cosim.results import read_results
     from fdsc_apps.plots import plot_columns, plot_errors, plot_pose  # matplotlib
 
     paths = [args.results, *(args.compare or ())]
-    results = [read_csv(_check_text_file(p)) for p in paths]
+    results = [read_results(_check_text_file(p) if Path(p).suffix.lower() == ".csv" else p) for p in paths]
     for path, result in zip(paths, results):
         _check_plottable(path, result.columns, result.rows)
+        if not result.finished:
+            print(f"fdsc plot: {path}: the run did not finish ({result.status})", file=sys.stderr)
     for path, result in zip(paths, results):
         result.metadata.setdefault("label", Path(path).stem)
     if args.columns:
@@ -602,7 +609,12 @@ def _add_run(sub: Any) -> None:
         help="record only outputs matching instance.variable globs (repeatable)",
     )
     p.add_argument("--record-every", type=int, default=1, help="record every n-th communication point")
-    p.add_argument("--output", "-o", default="results/results.csv", help="results CSV (sidecar .json beside)")
+    p.add_argument(
+        "--output",
+        "-o",
+        default="results/results.csv",
+        help="results file: .csv, or .h5 for HDF5 (sidecar .json beside; streamed through <stem>.running<suffix>)",
+    )
     p.add_argument("--real-time", action="store_true", help="pace the run to wall-clock time")
     p.add_argument(
         "--speed", type=float, default=1.0, help="simulated seconds per wall second with --real-time"
@@ -636,8 +648,8 @@ def _add_paper(sub: Any) -> None:
 
 
 def _add_plot(sub: Any) -> None:
-    p = sub.add_parser("plot", help="plot a results CSV (optionally against others)")
-    p.add_argument("results", help="results CSV")
+    p = sub.add_parser("plot", help="plot a results file, CSV or HDF5 (optionally against others)")
+    p.add_argument("results", help="results file (.csv or .h5)")
     p.add_argument("--compare", action="append", help="another results CSV on the same axes (repeatable)")
     p.add_argument("--kind", choices=("errors", "pose"), default="errors", help="figure type")
     p.add_argument("--columns", nargs="+", help="plot these columns instead")
@@ -807,7 +819,10 @@ def _add_animate(sub: Any) -> None:
         description="Draw the turntable, the pistons and the panel from the plant's outputs l1, l2, l3, gamma "
         "of any results CSV (fdsc run, paper, drive), with the time and the main cues on each frame.",
     )
-    p.add_argument("results", help="results CSV with the columns plant.l1, plant.l2, plant.l3, plant.gamma")
+    p.add_argument(
+        "results",
+        help="results file (.csv or .h5) with the columns plant.l1, plant.l2, plant.l3, plant.gamma",
+    )
     p.add_argument(
         "--output", "-o", required=True, help="animation file: .gif, or .mp4 when ffmpeg is on PATH"
     )
@@ -865,7 +880,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = getattr(exc, "result", None)
         if result is not None and getattr(args, "output", None):
             print(
-                f"fdsc {args.command}: the {len(result.rows)} rows computed before the failure are in "
+                f"fdsc {args.command}: the {result.statistics.get('rows', len(result.rows))} rows computed "
+                "before the failure are in "
                 f"{args.output}",
                 file=sys.stderr,
             )

@@ -27,6 +27,7 @@ LAZY_ALLOWED = {
     "yaml",
     "libcosimpy",
     "ecospy",
+    "h5py",
 }
 """What the library packages may import inside a function (project modules by name, others by top-level
 package): optional or heavy modules that only one command needs (fdsc_apps.plots is matplotlib;
