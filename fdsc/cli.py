@@ -803,7 +803,8 @@ def cmd_animate(args: argparse.Namespace) -> int:
     """``fdsc animate``: the platform moving, from a results CSV with the plant's outputs."""
     from fdsc_apps.animate import animate
 
-    _check_text_file(args.results)
+    if Path(args.results).suffix.lower() == ".csv":  # a CSV must be text; an HDF5 file is read by h5py
+        _check_text_file(args.results)
     out = animate(args.results, args.output, **{name: getattr(args, name) for name in ANIMATION_OPTIONS})
     print(
         f"wrote {out.path}: {out.frames} frames at {out.fps:g} fps, t = {out.start:g} .. {out.stop:g} s "

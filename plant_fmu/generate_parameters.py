@@ -130,6 +130,21 @@ def header_text() -> str:
             "FDSC_ROBOT_POSITIVE", indices(parameters._POSITIVE, robot), "The robot fields among _POSITIVE."
         ),
         "",
+        f"/* parameters.MAX_MAGNITUDE: the largest magnitude of a field flagged in the BOUNDED tables */",
+        f"#define FDSC_PLATFORM_MAX_MAGNITUDE {parameters.MAX_MAGNITUDE!r}",
+        "",
+        *cgen.initializer(
+            "FDSC_PLATFORM_BOUNDED",
+            [str(int(n in parameters.BOUNDED)) for n in names],
+            "1 for the fields of parameters.BOUNDED (masses and inertias), per field of FdscPlatformParameters.",
+        ),
+        "",
+        *cgen.initializer(
+            "FDSC_ROBOT_BOUNDED",
+            [str(int(n in parameters.BOUNDED)) for n in robot],
+            "1 for the fields of parameters.BOUNDED, per field of FdscRobot.",
+        ),
+        "",
         *cgen.initializer(
             "FDSC_ROBOT_NON_NEGATIVE",
             indices(parameters._NON_NEGATIVE, robot),

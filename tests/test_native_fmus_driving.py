@@ -372,7 +372,8 @@ def test_a_bare_table_file_name_is_found_in_the_fmu_resources(native_dir, py_lib
 
 def test_refused_steps_are_discarded_with_the_python_message_and_keep_the_state(libs, py_libs) -> None:
     """The vehicle: a roll mode so stiff that the state overflows once the sine steer starts (reached by the
-    preview); the cueing: a step so long that its discretization overflows, and non-finite inputs."""
+    preview); the cueing: a step longer than the 10 s every FMU accepts (its discretization would overflow),
+and non-finite inputs."""
     start = {"manoeuvre": 2, "start_time": 3.0, "roll_frequency": 1e150}
     with (
         NativeSlave(libs["VehicleManoeuvre"], start=start) as n,
@@ -398,8 +399,10 @@ def test_refused_steps_are_discarded_with_the_python_message_and_keep_the_state(
             s.set(f_x=-3.0, f_y=2.0, omega_z=0.1)
             assert s.step(0.01) == OK
         before = _outputs(n)
-        assert n.step(5e306) == DISCARD and p.step(5e306) == DISCARD  # 2.0 ** 1024 in the scaling
-        assert n.last() == p.last() and "(34, 'Numerical result out of range')" in n.last()[1]
+        # a step so long that the discretization would overflow (2.0 ** 1024 in the scaling) is refused before
+        # the core sees it: every FMU bounds its communication step (10 s), in both flavours alike
+        assert n.step(5e306) == DISCARD and p.step(5e306) == DISCARD
+        assert n.last() == p.last() and "communication step size must be at most 10.0 s" in n.last()[1]
         assert _outputs(n) == before
         for s in (n, p):
             assert s.set(f_y=math.nan) == (ERROR if s is n else OK)

@@ -16,6 +16,7 @@ static const size_t OFFSETS[FDSC_ROBOT_FIELDS] = FDSC_ROBOT_OFFSETS;
 /* Indices of the robot fields among PlatformParameters' _POSITIVE and _NON_NEGATIVE lists, in their order. */
 static const int POSITIVE[] = FDSC_ROBOT_POSITIVE;
 static const int NON_NEGATIVE[] = FDSC_ROBOT_NON_NEGATIVE;
+static const int BOUNDED[] = FDSC_ROBOT_BOUNDED;
 
 void fdsc_robot_defaults(FdscRobot *robot) {
     int i;
@@ -44,6 +45,10 @@ int fdsc_robot_validate(const FdscRobot *robot, char *message, size_t message_si
         if (!isfinite(value)) {
             return fdsc_message_format(message, message_size, "%s must be finite, got %s", NAMES[i],
                                        fdsc_message_repr(value, r1));
+        }
+        if (BOUNDED[i] && fabs(value) > FDSC_PLATFORM_MAX_MAGNITUDE) { /* parameters.MAX_MAGNITUDE */
+            return fdsc_message_format(message, message_size, "%s must be at most 1e+12 in magnitude, got %s",
+                                       NAMES[i], fdsc_message_repr(value, r1));
         }
     }
     for (i = 0; i < sizeof POSITIVE / sizeof POSITIVE[0]; i++) {

@@ -39,6 +39,7 @@ static const size_t PARAMETER_OFFSETS[FDSC_PLATFORM_PARAMETER_COUNT] = FDSC_PLAT
 /* parameters._POSITIVE and _NON_NEGATIVE, as indices, in their order */
 static const int POSITIVE[] = FDSC_PLATFORM_POSITIVE;
 static const int NON_NEGATIVE[] = FDSC_PLATFORM_NON_NEGATIVE;
+static const int BOUNDED[] = FDSC_PLATFORM_BOUNDED;
 
 /* the packed vector of dynamics_generated.h has the generated header's length */
 typedef char fdsc_packed_parameter_count_check[FDSC_PACKED_PARAMETER_COUNT == FDSC_MODEL_PARAMETER_COUNT ? 1
@@ -64,19 +65,6 @@ void fdsc_platform_parameters_default(FdscPlatformParameters *p) {
     *p = DEFAULTS;
 }
 
-/* parameters.BOUNDED: the masses and inertias, at most 1e12 in magnitude */
-static int bounded(const char *name) {
-    static const char *const BOUNDED[] = {"m_p", "m_2", "m_dc", "I_px", "I_py", "I_pz",
-                                          "I_gamma0", "m_h", "I_hx", "I_hy", "I_hz"};
-    size_t k;
-    for (k = 0; k < sizeof BOUNDED / sizeof BOUNDED[0]; k++) {
-        if (strcmp(name, BOUNDED[k]) == 0) {
-            return 1;
-        }
-    }
-    return 0;
-}
-
 /* parameters.validate_parameters */
 int fdsc_platform_parameters_validate(const FdscPlatformParameters *p, char *message, size_t message_size) {
     char r1[FDSC_REPR_SIZE], r2[FDSC_REPR_SIZE], r3[FDSC_REPR_SIZE];
@@ -88,7 +76,7 @@ int fdsc_platform_parameters_validate(const FdscPlatformParameters *p, char *mes
             FDSC_FAIL(message, message_size, "%s must be finite, got %s", PARAMETER_NAMES[i],
                       fdsc_repr(value, r1));
         }
-        if (fabs(value) > 1e12 && bounded(PARAMETER_NAMES[i])) { /* parameters.MAX_MAGNITUDE, BOUNDED */
+        if (BOUNDED[i] && fabs(value) > FDSC_PLATFORM_MAX_MAGNITUDE) { /* parameters.MAX_MAGNITUDE, BOUNDED */
             FDSC_FAIL(message, message_size, "%s must be at most 1e+12 in magnitude, got %s", PARAMETER_NAMES[i],
                       fdsc_repr(value, r1));
         }

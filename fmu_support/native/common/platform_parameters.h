@@ -99,6 +99,17 @@ typedef struct FdscPlatformParameters {
 #define FDSC_ROBOT_POSITIVE \
     {0, 4, 5, 7, 8, 9, 10, 3}
 
+/* parameters.MAX_MAGNITUDE: the largest magnitude of a field flagged in the BOUNDED tables */
+#define FDSC_PLATFORM_MAX_MAGNITUDE 1000000000000.0
+
+/* 1 for the fields of parameters.BOUNDED (masses and inertias), per field of FdscPlatformParameters. */
+#define FDSC_PLATFORM_BOUNDED \
+    {0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0}
+
+/* 1 for the fields of parameters.BOUNDED, per field of FdscRobot. */
+#define FDSC_ROBOT_BOUNDED \
+    {0, 0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 0}
+
 /* The robot fields among _NON_NEGATIVE. */
 #define FDSC_ROBOT_NON_NEGATIVE \
     {6, 11, 2, 1}
