@@ -130,7 +130,7 @@ def header_text() -> str:
             "FDSC_ROBOT_POSITIVE", indices(parameters._POSITIVE, robot), "The robot fields among _POSITIVE."
         ),
         "",
-        f"/* parameters.MAX_MAGNITUDE: the largest magnitude of a field flagged in the BOUNDED tables */",
+        "/* parameters.MAX_MAGNITUDE: the largest magnitude of a field flagged in the BOUNDED tables */",
         f"#define FDSC_PLATFORM_MAX_MAGNITUDE {parameters.MAX_MAGNITUDE!r}",
         "",
         *cgen.initializer(
