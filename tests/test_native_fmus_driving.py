@@ -372,8 +372,7 @@ def test_a_bare_table_file_name_is_found_in_the_fmu_resources(native_dir, py_lib
 
 def test_refused_steps_are_discarded_with_the_python_message_and_keep_the_state(libs, py_libs) -> None:
     """The vehicle: a roll mode so stiff that the state overflows once the sine steer starts (reached by the
-    preview); the cueing: a step longer than the 10 s every FMU accepts (its discretization would overflow),
-and non-finite inputs."""
+    preview); the cueing: a step longer than the 10 s every FMU accepts, and non-finite inputs."""
     start = {"manoeuvre": 2, "start_time": 3.0, "roll_frequency": 1e150}
     with (
         NativeSlave(libs["VehicleManoeuvre"], start=start) as n,
