@@ -38,9 +38,10 @@ SCRIPTS = (
     "driving_cueing",
     "whole_process",
     "long_results",
+    "realtime_pacing",
 )
-"""bench/long_run.py (1 hour of simulated time, ~11 min) and bench/realtime_pacing.py (2 minutes of real
-time) run on their own."""
+"""bench/long_run.py (1 hour of simulated time, ~11 min) runs on its own; realtime_pacing takes 2 minutes of
+real time."""
 RESULTS = BENCH / "RESULTS.md"
 
 

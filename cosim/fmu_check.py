@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import platform
 import re
-import stat
 import struct
 import sys
 import zipfile
@@ -23,6 +22,7 @@ from pathlib import Path
 import fmpy
 
 from .errors import SystemDefinitionError
+from .paths import regular_file_problem
 
 IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 MAX_IDENTIFIER_LENGTH = 200
@@ -203,16 +203,11 @@ def check_binary_file(path: Path | str, fmi_version: str, where: str) -> None:
     """Refuse (:class:`BinaryError`, one line naming ``where``) the extracted binary ``path`` unless it is
     a regular file, at most :data:`MAX_BINARY_BYTES`, and passes :func:`binary_problem`."""
     path = Path(path)
-    try:
-        info = path.lstat()
-    except OSError:
-        raise BinaryError(f"{where}: no binary {path.name} for this platform in the FMU") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise BinaryError(f"{where}: binary {path.name} is not a regular file")
-    if info.st_size > MAX_BINARY_BYTES:
-        raise BinaryError(
-            f"{where}: binary {path.name} is {info.st_size} bytes, more than the limit of {MAX_BINARY_BYTES}"
-        )
+    problem = regular_file_problem(path, MAX_BINARY_BYTES, link=True)
+    if problem == "missing":
+        raise BinaryError(f"{where}: no binary {path.name} for this platform in the FMU")
+    if problem is not None:
+        raise BinaryError(f"{where}: binary {path.name} is {problem}")
     problem = binary_problem(path.read_bytes(), fmi_version)
     if problem is not None:
         raise BinaryError(f"{where}: binary {path.name} is refused: {problem}")

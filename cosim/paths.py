@@ -58,3 +58,18 @@ def private_folder_problem(folder: Path) -> str | None:
     if info.st_mode & 0o022:
         return f"it is writable by others (mode {stat.S_IMODE(info.st_mode):o})"
     return None
+
+
+def regular_file_problem(path: Path, limit: int, link: bool = False) -> str | None:
+    """What keeps ``path`` from being read as an input of at most ``limit`` bytes: ``'missing'``, ``'not a
+    regular file'``, or its size in words; None when it may be read. ``link``: judge a link itself (lstat),
+    not what it points to. Checked before any read, so a FIFO or a device never blocks."""
+    try:
+        info = os.lstat(path) if link else os.stat(path)
+    except OSError:
+        return "missing"
+    if not stat.S_ISREG(info.st_mode):
+        return "not a regular file"
+    if info.st_size > limit:
+        return f"{info.st_size} bytes, more than the limit of {limit}"
+    return None

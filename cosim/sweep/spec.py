@@ -17,7 +17,6 @@ import hashlib
 import itertools
 import json
 import logging
-import stat
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +24,7 @@ from typing import Any, Protocol
 
 from ..errors import SweepError, SystemDefinitionError
 from ..fmu_info import convert_value, read_fmu_info, setting_problem
+from ..paths import regular_file_problem
 from ..results import SimulationResult, format_cell
 from ..system import System, is_name, split_name
 
@@ -36,16 +36,13 @@ MAX_RUN_LIST_BYTES = 64 << 20
 
 
 def _check_run_list(path: Path) -> None:
-    try:
-        info = path.stat()
-    except OSError:
-        raise SweepError(f"run list {path} does not exist") from None
-    if not stat.S_ISREG(info.st_mode):
+    problem = regular_file_problem(path, MAX_RUN_LIST_BYTES)
+    if problem == "missing":
+        raise SweepError(f"run list {path} does not exist")
+    if problem == "not a regular file":
         raise SweepError(f"run list {path} is not a regular file (a folder, device or FIFO)")
-    if info.st_size > MAX_RUN_LIST_BYTES:
-        raise SweepError(
-            f"run list {path} is {info.st_size} bytes, more than the limit of {MAX_RUN_LIST_BYTES}"
-        )
+    if problem is not None:
+        raise SweepError(f"run list {path} is {problem}")
     data = path.read_bytes()
     if b"\0" in data:
         raise SweepError(f"run list {path} is binary (a NUL byte), not CSV or YAML text")
