@@ -72,6 +72,20 @@ VARIANTS = {
 }
 
 
+def _plan(c, arrays: dict, due, rows: np.ndarray, start_time: float):
+    """The compiled loop's plan over hand-made ``arrays`` (instances, ports, copies, step_ops, after_ops,
+    records), ``due`` points and the ``rows`` buffer, at 1 ms steps from ``start_time``, timed."""
+    plan = c._Plan()
+    for name, array in arrays.items():
+        setattr(plan, name, ctypes.addressof(array))
+        setattr(plan, f"n_{name}", len(array))
+    plan.start_time, plan.step, plan.stamp_lag = start_time, 1e-3, 0.0
+    plan.due, plan.n_points = ctypes.addressof(due), len(due)
+    plan.rows, plan.row_capacity, plan.n_columns = rows.ctypes.data, rows.shape[0], rows.shape[1]
+    plan.timing = 1
+    return plan
+
+
 @pytest.mark.parametrize("variant", list(VARIANTS))
 @pytest.mark.parametrize("coupling", list(COUPLINGS))
 def test_the_compiled_loop_equals_the_python_master_bit_for_bit(native_dir, coupling, variant) -> None:
@@ -420,21 +434,20 @@ def _fake_plan(log: list, flags: list, fail: dict) -> tuple:
     n_points = 7
     due = (ctypes.c_ubyte * n_points)(1, 0, 1, 1, 0, 1, 1)
     rows = np.full((5, 5), -1.0)
-    plan = c._Plan()
-    for name, array in (
-        ("instances", instances),
-        ("ports", ports),
-        ("copies", copies),
-        ("step_ops", step_ops),
-        ("after_ops", after_ops),
-        ("records", records),
-    ):
-        setattr(plan, name, ctypes.addressof(array))
-        setattr(plan, f"n_{name}", len(array))
-    plan.start_time, plan.step, plan.stamp_lag = 1.0, 1e-3, 0.0
-    plan.due, plan.n_points = ctypes.addressof(due), n_points
-    plan.rows, plan.row_capacity, plan.n_columns = rows.ctypes.data, rows.shape[0], rows.shape[1]
-    plan.timing = 1
+    plan = _plan(
+        c,
+        {
+            "instances": instances,
+            "ports": ports,
+            "copies": copies,
+            "step_ops": step_ops,
+            "after_ops": after_ops,
+            "records": records,
+        },
+        due,
+        rows,
+        start_time=1.0,
+    )
     keep = (
         callbacks,
         out_int,
@@ -896,21 +909,20 @@ def _fake_fmi3_plan(log: list, flags: list, fail: dict) -> tuple:
     n_points = 6
     due = (ctypes.c_ubyte * n_points)(*([1] * n_points))
     rows = np.full((n_points, 7), -1.0)
-    plan = c._Plan()
-    for name, array in (
-        ("instances", instances),
-        ("ports", ports),
-        ("copies", copies),
-        ("step_ops", step_ops),
-        ("after_ops", after_ops),
-        ("records", records),
-    ):
-        setattr(plan, name, ctypes.addressof(array))
-        setattr(plan, f"n_{name}", len(array))
-    plan.start_time, plan.step, plan.stamp_lag = 0.0, 1e-3, 0.0
-    plan.due, plan.n_points = ctypes.addressof(due), n_points
-    plan.rows, plan.row_capacity, plan.n_columns = rows.ctypes.data, rows.shape[0], rows.shape[1]
-    plan.timing = 1
+    plan = _plan(
+        c,
+        {
+            "instances": instances,
+            "ports": ports,
+            "copies": copies,
+            "step_ops": step_ops,
+            "after_ops": after_ops,
+            "records": records,
+        },
+        due,
+        rows,
+        start_time=0.0,
+    )
     keep = (
         callbacks,
         out_bool,
