@@ -256,26 +256,11 @@ def real_time_factors(reps: int, folder: Path) -> list[str]:
 def loop_cost(reps: int, stop: float = 30.0) -> list[str]:
     """The stepping loop's own cost per step with native FMUs, compiled against Python: the time in the
     coupling's advance minus the time in the FMUs' calls, in this process, runs alternating."""
-    from cosim.master import CoSimulation, RunOptions
-    from cosim.ssp import load_ssp
-
-    system = load_ssp(NATIVE_SSP)
     per_step: dict[bool, list[tuple[float, float]]] = {True: [], False: []}
     for _ in range(reps):
         for compiled in (True, False):
-            sim = CoSimulation(system, RunOptions(stop_time=stop, compiled=compiled, progress=False))
-            advance, spent = sim.coupling.advance, [0.0]
-
-            def timed(k: int, count: int, recorder, advance=advance, spent=spent) -> None:
-                begun = time.perf_counter()
-                advance(k, count, recorder)
-                spent[0] += time.perf_counter() - begun
-
-            sim.coupling.advance = timed  # type: ignore[method-assign]
-            result = sim.run()
-            steps = result.statistics["steps"]
-            fmus = sum(v["do_step_s"] + v["get_set_s"] for v in result.statistics["per_fmu"].values())
-            per_step[compiled].append((spent[0] / steps * 1e6, fmus / steps * 1e6))
+            spent, fmus, _ = _timed_run(NATIVE_SSP, stop, compiled)
+            per_step[compiled].append((spent, fmus))
     out = []
     for compiled, label in ((True, "compiled loop"), (False, "Python loop")):
         whole = median([w for w, _ in per_step[compiled]])
