@@ -46,7 +46,7 @@ def as_fmi3(message: str) -> str:
     return message
 
 
-def build_native_fmi3(tmp_path_factory: Any = None, extra_flags: tuple[str, ...] = ()) -> Path:
+def build_native_fmi3(extra_flags: tuple[str, ...] = ()) -> Path:
     """Folder with every native FMU as FMI 3.0 for a flag set: the shared, read-only set of tests/builds.py."""
     return builds.native_fmus(tuple(extra_flags), fmi_version="3.0")
 

@@ -36,11 +36,8 @@ PITCH_FAILURE = {
 """Paper-loop parameters under which the plant refuses a step mid-run (the legs describe no pitch angle)."""
 
 
-def build_native(
-    tmp_path_factory: Any = None, extra_flags: tuple[str, ...] = (), tag: str = "native"
-) -> Path:
-    """Folder with every native FMI 2.0 FMU for a flag set: the shared, read-only set of tests/builds.py
-    (``tmp_path_factory`` and ``tag`` are no longer needed; kept for the callers)."""
+def build_native(extra_flags: tuple[str, ...] = ()) -> Path:
+    """Folder with every native FMI 2.0 FMU for a flag set: the shared, read-only set of tests/builds.py."""
     return builds.native_fmus(tuple(extra_flags))
 
 

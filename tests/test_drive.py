@@ -283,7 +283,7 @@ def test_the_native_driving_ssp_gives_the_python_flavours_run(archive, tmp_path_
     """DrivingSimulatorNative.ssp (what fdsc build writes from fmus-native/) drives the same run bit for bit."""
     from native_fmu_helpers import build_native
 
-    native = build_driving_ssp(tmp_path / "DrivingSimulatorNative.ssp", build_native(tmp_path_factory))
+    native = build_driving_ssp(tmp_path / "DrivingSimulatorNative.ssp", build_native())
     texts = []
     for ssp, folder in ((archive, "python"), (native, "native")):
         args = ["drive", "--ssp", str(ssp), "--stop-time", "0.2", "--no-plots", "-q"]

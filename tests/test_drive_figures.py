@@ -37,7 +37,7 @@ CUEINGS = ("classical", "improved")
 def drives(tmp_path_factory):
     """``fdsc drive`` runs on demand, once each: (manoeuvre, cueing) -> (figures.json, metrics.json)."""
     folder = tmp_path_factory.mktemp("drives")
-    archive = build_driving_ssp(folder / DRIVING_NATIVE_SSP_NAME, build_native(tmp_path_factory))
+    archive = build_driving_ssp(folder / DRIVING_NATIVE_SSP_NAME, build_native())
     done: dict[tuple[str, str], tuple[dict[str, Any], dict[str, Any]]] = {}
 
     def run(manoeuvre: str, cueing: str) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -58,12 +58,12 @@ SANITIZED = os.environ.get("FDSC_FMI3_SANITIZED") == "1"
 
 @pytest.fixture(scope="module")
 def fmi3_dir(tmp_path_factory) -> Path:
-    return build_native_fmi3(tmp_path_factory, SANITIZE if SANITIZED else ())
+    return build_native_fmi3(SANITIZE if SANITIZED else ())
 
 
 @pytest.fixture(scope="module")
 def fmi2_dir(tmp_path_factory) -> Path:
-    return build_native(tmp_path_factory)
+    return build_native()
 
 
 @pytest.fixture(scope="module")

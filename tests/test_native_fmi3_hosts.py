@@ -27,12 +27,12 @@ HEADERS = Path(fmpy.__file__).parent / "c-code"
 
 @pytest.fixture(scope="module")
 def fmi3_dir(tmp_path_factory) -> Path:
-    return build_native_fmi3(tmp_path_factory)
+    return build_native_fmi3()
 
 
 @pytest.fixture(scope="module")
 def fmi2_dir(tmp_path_factory) -> Path:
-    return build_native(tmp_path_factory)
+    return build_native()
 
 
 @pytest.fixture(scope="module")

@@ -25,7 +25,6 @@ from native_fmu_helpers import (
     WARNING,
     Library,
     NativeSlave,
-    build_native,
     description_root,
     libraries,
 )
@@ -37,11 +36,6 @@ from fmu_support.variables import DEFAULT_EXPERIMENT
 
 MEASURED = ("l1", "l2", "l3", "gamma", "dl1", "dl2", "dl3", "dgamma")
 HOLD = (10.0 + 30.0 / 3.0) * 9.8 + 900.0 / 3.0  # robot gravity plus a third of the person per leg [N]
-
-
-@pytest.fixture(scope="module")
-def native_dir(tmp_path_factory):
-    return build_native(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

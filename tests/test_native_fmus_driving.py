@@ -22,7 +22,6 @@ from native_fmu_helpers import (
     OK,
     Library,
     NativeSlave,
-    build_native,
     description_root,
     libraries,
 )
@@ -39,11 +38,6 @@ DRIVING = ("VehicleManoeuvre", "MotionCueing")
 HEAD = ("f_x", "f_y", "f_z", "omega_x", "omega_y", "omega_z")
 PREVIEW = tuple(f"{name}_preview_{k}" for name in ("f_x", "f_y", "omega_x", "omega_y") for k in range(1, 11))
 TABLE = "time,f_x,f_y,f_z,omega_x,omega_y,omega_z\n0,0,0,9.81,0,0,0\n1.5,-2,1,9.81,0.05,0.1,0\n3,0.5,-3,10,0,-0.1,0.2\n"
-
-
-@pytest.fixture(scope="module")
-def native_dir(tmp_path_factory):
-    return build_native(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

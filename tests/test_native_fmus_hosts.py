@@ -21,7 +21,6 @@ from native_fmu_helpers import (
     PITCH_FAILURE,
     Library,
     NativeSlave,
-    build_native,
     ecos_leg_rows,
     ecos_simulation,
     run_each_ssp,
@@ -46,11 +45,6 @@ RECORD = (
     "controller.tau_gamma",
     "reference.pz_ref",
 )
-
-
-@pytest.fixture(scope="module")
-def native_dir(tmp_path_factory):
-    return build_native(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from native_fmu_helpers import DISCARD, ERROR, FMUS, OK, Library, NativeSlave, build_native, libraries
+from native_fmu_helpers import DISCARD, ERROR, FMUS, OK, Library, NativeSlave, libraries
 
 from controller_fmu.observer_dsc import improved_parameters
 from cosim.master import simulate
@@ -25,11 +25,6 @@ D_HAT = ("d_hat1", "d_hat2", "d_hat3", "d_hat4")
 NOISE = {"noise_l": 1e-5, "noise_dl": 1e-3, "noise_gamma": 1e-5, "noise_dgamma": 1e-3}
 HOLD = (10.0 + 30.0 / 3.0) * 9.8 + 900.0 / 3.0  # robot gravity plus a third of the person per leg [N]
 OBSERVER = {f"controller.{k}": v for k, v in improved_parameters().items()}
-
-
-@pytest.fixture(scope="module")
-def native_dir(tmp_path_factory):
-    return build_native(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import subprocess
 import numpy as np
 import pytest
 from native_fmi3_helpers import build_native_fmi3
-from native_fmu_helpers import PITCH_FAILURE, build_native
+from native_fmu_helpers import PITCH_FAILURE
 
 from cosim import native_loop
 from cosim.couplings import COUPLINGS
@@ -24,11 +24,6 @@ from fdsc_apps.drive import driving_loop, driving_system
 from fdsc_apps.scenario import COMPONENTS, CONNECTIONS, paper_system
 
 STOP = 1.0
-
-
-@pytest.fixture(scope="module")
-def native_dir(tmp_path_factory):
-    return build_native(tmp_path_factory)
 
 
 def _loop(folder, factors=None, multiples=None, parameters=None) -> System:

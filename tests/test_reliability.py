@@ -156,7 +156,7 @@ def test_real_time_pacing_within_five_percent(tmp_path_factory) -> None:
     real time, so the test measures the pacing, not whether a loaded machine keeps up with Python FMUs."""
     from native_fmu_helpers import build_native
 
-    fmu_dir = build_native(tmp_path_factory)
+    fmu_dir = build_native()
     started = time.perf_counter()
     result = simulate(paper_system(fmu_dir), stop_time=2.0, real_time=True)
     wall = time.perf_counter() - started
