@@ -44,14 +44,10 @@ def cache_root() -> Path:
 def _source_files() -> list[Path]:
     """Every file a build reads: the project's packages (folders with ``__init__.py`` but tests and bench)
     and the SSP sources, without caches."""
-    roots = [
-        p
-        for p in sorted(ROOT.iterdir())
-        if (p / "__init__.py").is_file() and p.name not in ("tests", "bench")
-    ]
+    roots = {p for p in ROOT.iterdir() if (p / "__init__.py").is_file() and p.name not in ("tests", "bench")}
     files = [
         path
-        for root in [*roots, ROOT / "ssp"]
+        for root in sorted(roots | {ROOT / "ssp"})
         for path in sorted(root.rglob("*"))
         if path.is_file() and "__pycache__" not in path.parts and path.suffix not in (".pyc", ".so")
     ]
